@@ -19,6 +19,21 @@ from __future__ import annotations
 import numpy as np
 
 
+def plane_operator(xy: np.ndarray) -> np.ndarray:
+    """The (3, n_sensors) matrix P with ``(a0, s_x, s_y) = P @ acc`` (see :func:`plane_fit`).
+
+    The fit is linear in the accelerations, so every derived channel is a fixed
+    combination of the sensors' signals: a row vector times ``acc``.
+    """
+    xy = np.asarray(xy, dtype=float)
+    if xy.ndim != 2 or xy.shape[1:] != (2,) or xy.shape[0] < 3:
+        raise ValueError(f"need >= 3 sensors with (x, y) positions; got xy {xy.shape}")
+    design = np.column_stack([np.ones(len(xy)), xy])
+    if np.linalg.matrix_rank(design) < 3:
+        raise ValueError(f"sensor positions {xy.tolist()} are collinear: the plane's tilt is undetermined")
+    return np.linalg.pinv(design)  # exact for 3 sensors, least squares for more
+
+
 def plane_fit(acc: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Fit ``a = a0 + x s_x + y s_y`` at every sample.
 
@@ -33,11 +48,20 @@ def plane_fit(acc: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, 
     xy = np.asarray(xy, dtype=float)
     if acc.ndim != 2 or xy.shape != (acc.shape[0], 2) or acc.shape[0] < 3:
         raise ValueError(f"need >= 3 sensors with (x, y) positions; got acc {acc.shape}, xy {xy.shape}")
-    design = np.column_stack([np.ones(len(xy)), xy])
-    if np.linalg.matrix_rank(design) < 3:
-        raise ValueError(f"sensor positions {xy.tolist()} are collinear: the plane's tilt is undetermined")
-    coef = np.linalg.pinv(design) @ acc  # exact for 3 sensors, least squares for more
+    coef = plane_operator(xy) @ acc
     return coef[0], coef[1], coef[2]
+
+
+def plane_motion_operator(xy: np.ndarray, at: tuple[float, float]) -> dict[str, np.ndarray]:
+    """Rows r with ``plane_motion(acc, xy, at)[part] == r @ acc``: ``z``, ``pitch``, ``roll``."""
+    p = plane_operator(xy)
+    return {"z": p[0] + at[0] * p[1] + at[1] * p[2], "pitch": -p[1], "roll": p[2]}
+
+
+def pad_motion_operator(xy: np.ndarray) -> dict[str, np.ndarray]:
+    """Rows r with ``pad_motion(acc, xy)[part] == r @ acc``: ``z`` (the mean), ``pitch``, ``roll``."""
+    p = plane_operator(xy)
+    return {"z": np.full(len(p[0]), 1.0 / len(p[0])), "pitch": -p[1], "roll": p[2]}
 
 
 def plane_motion(acc: np.ndarray, xy: np.ndarray, at: tuple[float, float]) -> dict[str, np.ndarray]:

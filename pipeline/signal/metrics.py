@@ -12,8 +12,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import scipy.ndimage
 import scipy.signal
 
+from pipeline.signal import weighting
 from pipeline.signal.weighting import weight
 
 # ISO 2631-1:1997 6.2.1 (basic method adequate for crest factors up to 9) and
@@ -166,19 +168,48 @@ def running_rms(aw, fs: float, tau_s: float = 1.0, method: str = "linear") -> np
     """
     aw = _samples(aw, ndim=(1, 2))
     fs = _positive(fs, "sample rate")
+    return np.sqrt(_running_mean_square(np.square(aw), aw.shape[-1], fs, tau_s, method))
+
+
+def _running_mean_square(p: np.ndarray, n: int, fs: float, tau_s: float, method: str) -> np.ndarray:
+    """The running mean square of :func:`running_rms`, from the squares ``p`` of its input."""
     tau_s = _positive(tau_s, "integration time tau")
-    p = np.square(aw)
-    n = aw.shape[-1]
     if method == "linear":
         m = max(1, int(round(tau_s * fs)))
         if n < m:
             raise ValueError(
                 f"signal of {n / fs:g} s is shorter than the {tau_s:g} s running-RMS window")
-        return np.sqrt(_window_sums(p, m) / m)
+        return _window_sums(p, m) / m
     if method == "exponential":
         alpha = math.exp(-1.0 / (fs * tau_s))
-        return np.sqrt(np.maximum(scipy.signal.lfilter([1.0 - alpha], [1.0, -alpha], p, axis=-1), 0.0))
+        return np.maximum(scipy.signal.lfilter([1.0 - alpha], [1.0, -alpha], p, axis=-1), 0.0)
     raise ValueError(f"unknown running-RMS method {method!r}; valid: 'linear', 'exponential'")
+
+
+def _max_running_mean_square(p: np.ndarray, fs: float, tau_s: float, method: str) -> np.ndarray:
+    """The largest value of :func:`_running_mean_square` along the last axis of ``p`` (squares).
+
+    The linear one is a running mean over each block of windows (restarting
+    per block as :func:`_window_sums` does, so the rounding stays relative to
+    that block's energy), taken by ``scipy.ndimage.uniform_filter1d`` in one
+    pass without the cumulative-sum arrays.
+    """
+    if method != "linear":
+        return np.max(_running_mean_square(p, p.shape[-1], fs, tau_s, method), axis=-1)
+    tau_s = _positive(tau_s, "integration time tau")
+    m = max(1, int(round(tau_s * fs)))
+    n = p.shape[-1]
+    if n < m:
+        raise ValueError(f"signal of {n / fs:g} s is shorter than the {tau_s:g} s running-RMS window")
+    n_out, step = n - m + 1, max(m, _BLOCK)
+    best = np.zeros(p.shape[:-1])
+    for start in range(0, n_out, step):
+        stop = min(start + step, n_out)
+        # Output j of the filter is the mean of p[j:j + m] (origin shifts the window to start at j).
+        means = scipy.ndimage.uniform_filter1d(p[..., start:stop + m - 1], size=m, axis=-1, mode="constant",
+                                               origin=-(m // 2))[..., :stop - start]
+        best = np.maximum(best, np.max(means, axis=-1))  # and >= 0: rounding can leave -1e-17
+    return best
 
 
 def mtvv(aw, fs: float, tau_s: float = 1.0, method: str = "linear") -> float:
@@ -260,21 +291,42 @@ def batch_metrics(a, aw, fs: float, steady: slice, tau_s: float = 1.0,
     a = _samples(a, "signals", ndim=(2,))
     aw = _samples(aw, "weighted signals", ndim=(2,))
     fs = _positive(fs, "sample rate")
-    if not isinstance(steady, slice) or aw[:, steady].shape[-1] == 0:
-        raise ValueError(f"steady part {steady!r} holds no samples of a {a.shape[-1]}-sample run")
-    aw_steady = aw[:, steady]
-    weighted_rms = np.sqrt(np.mean(np.square(aw_steady), axis=-1))
-    peak = np.max(np.abs(aw_steady), axis=-1)
+    _check_steady(aw, steady)
+    return _weighted_metrics(aw, _steady_rms(a, steady), fs, steady, tau_s, mtvv_method)
+
+
+def _check_steady(x: np.ndarray, steady) -> None:
+    if not isinstance(steady, slice) or x[:, steady].shape[-1] == 0:
+        raise ValueError(f"steady part {steady!r} holds no samples of a {x.shape[-1]}-sample run")
+
+
+def _steady_rms(a: np.ndarray, steady: slice) -> np.ndarray:
+    return np.sqrt(np.mean(np.square(a[:, steady]), axis=-1))
+
+
+def _weighted_metrics(aw: np.ndarray, unweighted_rms: np.ndarray, fs: float, steady: slice, tau_s: float,
+                      mtvv_method: str) -> dict[str, np.ndarray]:
+    """The metrics of weighted whole runs ``aw`` (rows), given each row's unweighted steady RMS.
+
+    Every quantity comes from the one array of squares: a_w^2 over the steady
+    part (a_w, and the peak as the root of its largest value: sqrt(x^2) is
+    |x| exactly in binary floating point), a_w^4 for VDV, and its running sums
+    for MTVV (the root of the largest running mean square is the largest
+    running RMS, root being monotonic).
+    """
     sq = np.square(aw)
-    run_vdv = (np.sum(np.square(sq), axis=-1) / fs) ** 0.25  # ISO 2631-1 6.3.2: (sum a_w^4 / fs)^(1/4)
-    run_mtvv = np.max(running_rms(aw, fs, tau_s, mtvv_method), axis=-1)
+    sq_steady = sq[:, steady]
+    weighted_rms = np.sqrt(np.mean(sq_steady, axis=-1))
+    peak = np.sqrt(np.max(sq_steady, axis=-1))
+    run_vdv = (np.einsum("ij,ij->i", sq, sq) / fs) ** 0.25  # ISO 2631-1 6.3.2: (sum a_w^4 / fs)^(1/4)
+    run_mtvv = np.sqrt(_max_running_mean_square(sq, fs, tau_s, mtvv_method))
     with np.errstate(divide="ignore", invalid="ignore"):
         ok = weighted_rms > 0
         crest = np.where(ok, peak / weighted_rms, np.nan)
         mtvv_ratio = np.where(ok, run_mtvv / weighted_rms, np.nan)
-        vdv_ratio = np.where(ok, run_vdv / (weighted_rms * (a.shape[-1] / fs) ** 0.25), np.nan)
+        vdv_ratio = np.where(ok, run_vdv / (weighted_rms * (aw.shape[-1] / fs) ** 0.25), np.nan)
     return {
-        "rms": np.sqrt(np.mean(np.square(a[:, steady]), axis=-1)),
+        "rms": np.asarray(unweighted_rms, dtype=float),
         "weighted_rms": weighted_rms,
         "peak": peak,
         "crest_factor": crest,
@@ -287,3 +339,95 @@ def batch_metrics(a, aw, fs: float, steady: slice, tau_s: float = 1.0,
         "flag_vdv_ratio": vdv_ratio > VDV_RATIO_LIMIT,
         "flag_crest_factor": crest > CREST_FACTOR_LIMIT,
     }
+
+
+def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: float = 1.0,
+                     mtvv_method: str = "linear") -> tuple[np.ndarray, list[str], dict[str, np.ndarray]]:
+    """The metrics of a run's channels, every channel with each of its weightings.
+
+    Parameters
+    ----------
+    signals : (channels, n) array
+        The whole run of every channel, SI.
+    combos : sequence of (dict or None), one per channel
+        None for a measured channel; for a channel that is a fixed linear
+        combination of measured ones (the derived rigid-body channels),
+        ``{index of a measured channel: coefficient}`` with
+        ``signals[i] == sum(c * signals[j])``.
+    wanted : sequence of tuples of str, one per channel
+        Its weightings: ``"none"`` (the unweighted signal) or names from
+        :data:`pipeline.signal.weighting.WEIGHTINGS`.
+    fs, steady, tau_s, mtvv_method
+        As for :func:`channel_metrics`.
+
+    Returns
+    -------
+    channel : (rows,) int array
+        The channel index of each row.
+    weighting : list of str
+        The weighting of each row.
+    metrics : dict
+        The keys of :func:`channel_metrics`, arrays over rows.
+
+    Rows come weighting by weighting, in the order each first appears in
+    ``wanted``, channels in their order. Results are those of
+    :func:`channel_metrics` on each channel alone, to rounding: the weighting
+    is linear, so a combination's spectrum is the combination of the measured
+    channels' spectra (one forward FFT per measured channel, whatever the
+    number of weightings and derived channels), and where every member of a
+    combination has the same weighting, its weighted signal is the same
+    combination of theirs (no transform at all).
+    """
+    signals = _samples(signals, "signals", ndim=(2,))
+    fs = _positive(fs, "sample rate")
+    _check_steady(signals, steady)
+    n = signals.shape[-1]
+    order = list(dict.fromkeys(w for ws in wanted for w in ws))
+    rows = [(i, w) for w in order for i, ws in enumerate(wanted) if w in ws]
+    blocks = []  # (row positions, (rows, n) array of their weighted signals)
+    none = [r for r, (_, w) in enumerate(rows) if w == "none"]
+    if none:
+        channels = [rows[r][0] for r in none]
+        blocks.append((none, signals if channels == list(range(len(signals))) else signals[channels]))
+    weighted = [r for r, (_, w) in enumerate(rows) if w != "none"]
+    if weighted:
+        weighting.check_finite(signals)
+        have = {rows[r] for r in weighted if combos[rows[r][0]] is None}
+        # A combination whose members all have its weighting is that combination of their weighted signals.
+        combined = [r for r in weighted if combos[rows[r][0]] is not None
+                    and all((j, rows[r][1]) in have for j in combos[rows[r][0]])]
+        transformed = [r for r in weighted if r not in set(combined)]
+        measured = sorted({j for r in transformed for j in _members(rows[r][0], combos)})
+        position = {j: k for k, j in enumerate(measured)}
+        by_length: dict[int, list[int]] = {}
+        for r in transformed:
+            by_length.setdefault(weighting.padded_length(n, fs, (rows[r][1],)), []).append(r)
+        out: dict[tuple[int, str], np.ndarray] = {}
+        for nfft, group in by_length.items():
+            spec = weighting.padded_spectrum(signals[measured], nfft)
+            mix = np.zeros((len(group), len(measured)))  # each row's combination of the measured spectra
+            for g, r in enumerate(group):
+                for j, c in _members(rows[r][0], combos).items():
+                    mix[g, position[j]] = c
+            y = weighting.from_spectra(mix @ spec, fs, [rows[r][1] for r in group], nfft, n)
+            blocks.append((group, y))
+            out.update({rows[r]: y[g] for g, r in enumerate(group)})
+        if combined:
+            y = np.empty((len(combined), n))
+            for g, r in enumerate(combined):
+                i, w = rows[r]
+                y[g] = sum(c * out[j, w] for j, c in combos[i].items())
+            blocks.append((combined, y))
+    channel = np.array([i for i, _ in rows], dtype=int)
+    unweighted_rms = _steady_rms(signals, steady)
+    result: dict[str, np.ndarray] = {}
+    for positions, aw in blocks:
+        m = _weighted_metrics(aw, unweighted_rms[channel[positions]], fs, steady, tau_s, mtvv_method)
+        for key, values in m.items():
+            result.setdefault(key, np.empty(len(rows), dtype=values.dtype))[positions] = values
+    return channel, [w for _, w in rows], result
+
+
+def _members(i: int, combos) -> dict[int, float]:
+    """Channel i as a combination of measured channels: itself, or its combination."""
+    return {i: 1.0} if combos[i] is None else combos[i]

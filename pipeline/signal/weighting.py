@@ -212,43 +212,82 @@ def weight_bank(x, fs: float, names, axis: int = -1) -> dict[str, np.ndarray]:
     """Several weightings of the same signal(s) from one forward FFT.
 
     Same method and result as :func:`weight` for each name in ``names``; the
-    padding is long enough for the slowest of them. Used by the metrics stage
-    to weight every channel of a run at once (``x`` of shape (channels, n)).
+    padding is long enough for the slowest of them. ``x`` may be (channels, n)
+    to weight several channels at once.
     """
     names = tuple(dict.fromkeys(names))
-    params = [parameters(name) for name in names]
+    for name in names:
+        parameters(name)
     fs = _check_fs(fs)
     x = np.asarray(x, dtype=float)
     if x.ndim == 0 or x.shape[axis] == 0:
         raise ValueError("cannot weight an empty signal")
-    if not np.all(np.isfinite(x)):
-        raise ValueError("signal contains NaN or infinite samples")
+    check_finite(x)
     if not names:
         return {}
     x = np.moveaxis(x, axis, -1)
     n = x.shape[-1]
+    nfft = padded_length(n, fs, names)
+    spectrum = padded_spectrum(x, nfft)
+    return {name: np.moveaxis(from_spectrum(spectrum, fs, name, nfft, n), -1, axis) for name in names}
+
+
+def check_finite(x: np.ndarray) -> None:
+    """ValueError for NaN or infinite samples (in the frequency domain one would spread everywhere)."""
+    if not np.all(np.isfinite(x)):
+        raise ValueError("signal contains NaN or infinite samples")
+
+
+def padded_length(n: int, fs: float, names) -> int:
+    """FFT length for weighting an ``n``-sample record with each of ``names``.
+
+    The padding is longer than the slowest weighting's impulse response (30
+    time constants of its slowest pole), so the circular convolution equals
+    the linear one; the length is the next fast (5-smooth) one.
+    """
+    params = [parameters(name) for name in names]
+    fs = _check_fs(fs)
     tail = int(math.ceil(_TAIL_TIME_CONSTANTS / min(_slowest_decay_rate(p) for p in params) * fs))
-    nfft = scipy.fft.next_fast_len(n + tail, real=True)
-    # The padding after the record starts at the last sample and falls to
-    # zero along a raised cosine over its first third. Dropping straight to
-    # zero would be a step, and the band-limited response to a step rings
-    # before it as well as after: a 9.81 m/s^2 offset would leave 0.06 m/s^2
-    # in the last samples. What follows the record cannot otherwise reach
-    # inside it (the weighting is causal), and the remaining two thirds (20
-    # time constants) let the taper's own response die before the buffer
-    # wraps round to the start, where the record starts from rest.
+    return scipy.fft.next_fast_len(n + tail, real=True)
+
+
+def padded_spectrum(x: np.ndarray, nfft: int) -> np.ndarray:
+    """rfft of the record(s) ``x`` (time along the last axis) padded to ``nfft`` samples.
+
+    The padding after the record starts at the last sample and falls to zero
+    along a raised cosine over its first third. Dropping straight to zero
+    would be a step, and the band-limited response to a step rings before it
+    as well as after: a 9.81 m/s^2 offset would leave 0.06 m/s^2 in the last
+    samples. What follows the record cannot otherwise reach inside it (the
+    weighting is causal), and the remaining two thirds (20 time constants)
+    let the taper's own response die before the buffer wraps round to the
+    start, where the record starts from rest. The padded record is linear in
+    ``x``, so the spectrum of a linear combination of records is the same
+    combination of their spectra.
+    """
+    n = x.shape[-1]
     ramp = (nfft - n) // 3
     buf = np.zeros(x.shape[:-1] + (nfft,))
     buf[..., :n] = x
     buf[..., n:n + ramp] = x[..., -1:] * (0.5 + 0.5 * np.cos(np.pi * np.arange(1, ramp + 1) / ramp))
-    spectrum = scipy.fft.rfft(buf, axis=-1)
-    out = {}
-    for name in names:
-        # At the Nyquist bin (even nfft) irfft keeps only the real part of the
-        # product: a real signal cannot carry a phase there.
-        y = scipy.fft.irfft(spectrum * _grid_response(name, nfft, fs), n=nfft, axis=-1)[..., :n]
-        out[name] = np.moveaxis(y, -1, axis)
-    return out
+    return scipy.fft.rfft(buf, axis=-1)
+
+
+def from_spectrum(spectrum: np.ndarray, fs: float, name: str, nfft: int, n: int) -> np.ndarray:
+    """The weighted record(s): first ``n`` samples of irfft(spectrum * H) (see :func:`padded_spectrum`)."""
+    # At the Nyquist bin (even nfft) irfft keeps only the real part of the
+    # product: a real signal cannot carry a phase there.
+    return scipy.fft.irfft(spectrum * _grid_response(name, nfft, float(fs)), n=nfft, axis=-1)[..., :n]
+
+
+def from_spectra(spectra: np.ndarray, fs: float, names, nfft: int, n: int) -> np.ndarray:
+    """:func:`from_spectrum` of each row of ``spectra`` (rows, bins) with its own weighting ``names[row]``."""
+    names = list(names)
+    product = np.empty(spectra.shape, dtype=complex)
+    for name in dict.fromkeys(names):
+        rows = [r for r, nm in enumerate(names) if nm == name]
+        product[rows] = spectra[rows] * _grid_response(name, nfft, float(fs))
+    return scipy.fft.irfft(product, n=nfft, axis=-1)[..., :n]
 
 
 @functools.lru_cache(maxsize=64)

@@ -20,7 +20,7 @@ import pandas as pd
 import pyarrow.parquet as pq
 
 from pipeline.errors import InputError, Rejection
-from pipeline.signal.kinematics import pad_motion, plane_motion
+from pipeline.signal.kinematics import pad_motion_operator, plane_motion_operator
 from pipeline.tables import provenance, read_provenance, write_table
 
 REJECTED = "rejected.parquet"
@@ -93,7 +93,9 @@ def derived_channels(channels: list[dict], signals: dict[str, np.ndarray],
     - ``pad_z``, ``pad_pitch``, ``pad_roll``: from the four pad accelerometers.
 
     Returns name -> {"data", "quantity" ('linear'|'angular'), "axis", "location",
-    "unit", "clipped_samples", "from"}. A group with too few or collinear
+    "unit", "clipped_samples", "from", "combination"}; "combination" maps each
+    member channel's name to its coefficient (``data`` is that linear
+    combination of the members' signals). A group with too few or collinear
     sensors is left out (its absence is visible in the tables).
     """
     groups = {
@@ -108,9 +110,10 @@ def derived_channels(channels: list[dict], signals: dict[str, np.ndarray],
         acc = np.vstack([signals[c["name"]] for c in members])
         xy = np.array([[c["x"], c["y"]] for c in members])
         try:
-            motion = pad_motion(acc, xy) if prefix == "pad" else plane_motion(acc, xy, seat_reference)
+            rows = pad_motion_operator(xy) if prefix == "pad" else plane_motion_operator(xy, seat_reference)
         except ValueError:
             continue
+        motion = {part: row @ acc for part, row in rows.items()}  # pad_motion / plane_motion, one fit per group
         clipped = int(sum(c["clipped_samples"] for c in members))
         names = ",".join(c["name"] for c in members)
         for part, data in motion.items():
@@ -119,6 +122,7 @@ def derived_channels(channels: list[dict], signals: dict[str, np.ndarray],
                 "data": data, "quantity": "angular" if angular else "linear",
                 "axis": {"z": "z", "pitch": "ry", "roll": "rx"}[part], "location": prefix,
                 "unit": "rad/s^2" if angular else "m/s^2", "clipped_samples": clipped, "from": names,
+                "combination": {c["name"]: float(k) for c, k in zip(members, rows[part])},
             }
     return out
 

@@ -70,3 +70,16 @@ def test_collinear_sensors_refused():
 def test_too_few_sensors_refused():
     with pytest.raises(ValueError, match=">= 3"):
         plane_fit(np.zeros((2, 5)), np.zeros((2, 2)))
+
+
+def test_operators_are_the_fits_as_row_vectors(motion):
+    """Derived channels are fixed combinations of the sensors: operator row @ acc is the fit."""
+    from pipeline.signal.kinematics import pad_motion_operator, plane_motion_operator
+
+    z, th, ph = motion
+    acc = rigid(z, th, ph, TRIANGLE)
+    for part, row in plane_motion_operator(TRIANGLE, (-0.10, -0.37)).items():
+        np.testing.assert_allclose(row @ acc, plane_motion(acc, TRIANGLE, (-0.10, -0.37))[part], atol=1e-12)
+    acc = rigid(z, th, ph, PADS)
+    for part, row in pad_motion_operator(PADS).items():
+        np.testing.assert_allclose(row @ acc, pad_motion(acc, PADS)[part], atol=1e-12)

@@ -342,3 +342,29 @@ def test_batch_metrics_rows_are_independent_channels():
             np.testing.assert_allclose(value[i], alone[key][0], rtol=1e-12, atol=1e-15, equal_nan=True)
     assert together["rms"][0] == pytest.approx(1 / np.sqrt(2), rel=1e-9)
     assert np.isnan(together["crest_factor"][2]) and not together["flag_crest_factor"][2]
+
+
+def test_combined_metrics_equal_each_channel_alone():
+    """Shared spectra, combined spectra and combined weighted signals give each channel's own metrics."""
+    from pipeline.signal.metrics import combined_metrics
+
+    fs = 200.0
+    t = np.arange(int(12 * fs)) / fs
+    rng = np.random.default_rng(1)
+    measured = np.vstack([np.sin(2 * np.pi * 3 * t) + 9.81, 0.3 * np.sin(2 * np.pi * 7 * t + 1),
+                          rng.normal(0, 0.2, t.size)])
+    coef = {0: 0.5, 1: -1.25, 2: 2.0}
+    derived = sum(c * measured[j] for j, c in coef.items())
+    signals = np.vstack([measured, derived, derived])
+    combos = [None, None, None, coef, coef]
+    # Channel 3 shares its members' weighting (combined in time), channel 4 does not (combined spectra);
+    # Wf pads longer than the others, and one measured channel is weighted by nothing at all.
+    wanted = [("none", "Wk", "We"), ("none", "Wk", "Wf"), ("none", "Wk"), ("none", "Wk"), ("Wd", "Wf", "none")]
+    steady = slice(400, 2000)
+    channel, names, got = combined_metrics(signals, combos, wanted, fs, steady)
+    expected_rows = [(i, w) for w in ("none", "Wk", "We", "Wf", "Wd") for i, ws in enumerate(wanted) if w in ws]
+    assert list(zip(channel.tolist(), names)) == expected_rows
+    for r, (i, w) in enumerate(expected_rows):
+        alone = channel_metrics(signals[i], fs, steady, w)
+        for key, value in alone.items():
+            assert got[key][r] == pytest.approx(value, rel=1e-9, abs=1e-12), (i, w, key)
