@@ -142,10 +142,10 @@ class StreamingTable:
         os.close(fd)
         return self
 
-    def write(self, df: pd.DataFrame) -> None:
+    def write(self, df: pd.DataFrame | pa.Table) -> None:
         if not len(df):
             return
-        table = pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
+        table = df if isinstance(df, pa.Table) else pa.Table.from_pandas(df, schema=self.schema, preserve_index=False)
         if self.writer is None:
             meta = dict(table.schema.metadata or {})
             meta[META_KEY] = json.dumps(self.prov, sort_keys=True, default=str).encode()

@@ -2,7 +2,10 @@
 
 Each export is parsed once (``pipeline.io.dynosoft``), converted to SI, and its
 signals stored as ``signals/<sha256 of the export>.parquet`` (one float32
-column per channel; the run's and channels' attributes in the metadata). The
+column per channel; the run's and channels' attributes in the metadata), and,
+in the same pass, the run's metric rows for the study's metrics settings
+(``pipeline.stages.metrics.cache_run_metrics``), which the metrics stage
+gathers instead of reading the signals back. The
 file name is the export's content hash, so an unchanged export is never parsed
 again and two exports can never overwrite each other's signals. Refused files
 and duplicated ``Test@id`` go to ``rejected.parquet``.
@@ -18,11 +21,14 @@ import numpy as np
 import pandas as pd
 import pyarrow as pa
 
+from pipeline import config as config_mod
+from pipeline.config import StudyConfig
 from pipeline.errors import InputError
 from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
+from pipeline.stages import metrics
 from pipeline.stages.common import rejection_rows, summary, update_rejected
 from pipeline.tables import StreamingTable, provenance, read_provenance, sha256_file, write_table
 
@@ -71,7 +77,7 @@ def extract_file(task: tuple[str, str, str]) -> dict:
     ours) is also that file's rejection, with the reason, so one file never
     stops the others.
     """
-    path, rel, _ = task
+    rel = task[1]
     try:
         return _extract_file(task)
     except InputError as err:
@@ -83,8 +89,8 @@ def extract_file(task: tuple[str, str, str]) -> dict:
         return {"rejected": rejection_rows([InputError(rel, "", reason)], STAGE)[0]}
 
 
-def _extract_file(task: tuple[str, str, str]) -> dict:
-    path, rel, signals_dir = task
+def _extract_file(task: tuple) -> dict:
+    path, rel, signals_dir, metrics_settings = task
     data = Path(path).read_bytes()
     sha = hashlib.sha256(data).hexdigest()
     signals_rel = f"{SIGNALS_DIR}/{sha[:32]}.parquet"
@@ -96,11 +102,17 @@ def _extract_file(task: tuple[str, str, str]) -> dict:
     export = parse_export(data, source=rel)
     run = run_record(export, rel, sha, signals_rel)
     channels = channel_records(export)
-    table = pa.table({c.name: pa.array(c.data.astype(np.float32)) for c in export.channels})
+    stored = {c.name: c.data.astype(np.float32) for c in export.channels}
+    table = pa.table({name: pa.array(values) for name, values in stored.items()})
     prov = provenance(STAGE, "signals", [{"path": rel, "sha256": sha}], {})
     prov.update(run=run, channels=channels)
     # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster.
     write_table(table, target, prov, compression="lz4", use_dictionary=False)
+    if metrics_settings is not None:
+        # One pass: the run's metric rows while its signals are in memory, from the stored
+        # (float32) values, so that they are exactly what the metrics stage would compute.
+        signals = {name: values.astype(np.float64) for name, values in stored.items()}
+        metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
     return {"run": run, "channels": channels, "cached": False}
 
 
@@ -115,11 +127,25 @@ def _levels_from_sheets(layout: RawLayout) -> dict[str, int]:
     return {t: next(iter(v)) for t, v in levels.items() if len(v) == 1}
 
 
-def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", scheduler=None) -> dict:
+def _metrics_settings(layout: RawLayout, config: StudyConfig | None):
+    """What the workers need to compute each run's metric rows for the study's settings, or None."""
+    if config is None:
+        try:
+            config = config_mod.load(layout.root)
+        except InputError:  # a bad study.toml is the metrics stage's to report
+            return None
+    return (config.metrics, (config.design.seat_reference_x_m, config.design.seat_reference_y_m),
+            metrics.run_parameters_key(config))
+
+
+def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", scheduler=None,
+        config: StudyConfig | None = None) -> dict:
+    """``config``: the settings whose metric rows the workers compute in the same pass (default: study.toml)."""
     out_dir = Path(out_dir)
     signals_dir = out_dir / SIGNALS_DIR
     signals_dir.mkdir(parents=True, exist_ok=True)
-    tasks = [(str(p), layout.relative(p), str(signals_dir)) for p in layout.exports]
+    settings = _metrics_settings(layout, config)
+    tasks = [(str(p), layout.relative(p), str(signals_dir), settings) for p in layout.exports]
     runs, rejected, cached = [], [], 0
     for res in map_items(extract_file, tasks, jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE):
         if "rejected" in res:
@@ -160,9 +186,9 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
             table.write(pd.DataFrame(rows, columns=CHANNEL_SCHEMA.names))
     update_rejected(out_dir, STAGE, rejected)
 
-    keep = set(runs_df["signals_file"])
-    for stale in signals_dir.glob("*.parquet"):
-        if f"{SIGNALS_DIR}/{stale.name}" not in keep:
+    keep = {Path(f).stem for f in runs_df["signals_file"]}
+    for stale in signals_dir.glob("*"):  # signals/<sha>.parquet and the metric rows signals/<sha>.metrics.arrow
+        if stale.is_file() and not stale.name.startswith(".") and stale.name.split(".")[0] not in keep:
             stale.unlink()
     summary(STAGE, files_read=len(tasks), runs=len(runs_df), rejected=len(rejected),
             unchanged_exports_not_reparsed=cached, tables_written="runs.parquet channels.parquet signals/")

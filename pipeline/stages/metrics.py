@@ -5,11 +5,23 @@ For every acceleration channel of a run and every derived channel
 (unweighted) and one row per selected weighting, each with RMS over the steady
 window ``[ramp, duration - ramp]``, weighted RMS, peak, crest factor, VDV over
 the whole run, MTVV and the ISO 2631-1 ratio flags
-(``pipeline.signal.metrics.channel_metrics``).
+(``pipeline.signal.metrics.combined_metrics``).
+
+One pass per export: the extract worker, which has the run's signals in
+memory, computes the run's metric rows for the study's metrics settings
+(:func:`cache_run_metrics`) and stores them next to the signals as
+``signals/<sha>.metrics.arrow``, keyed by the export's hash and a hash of the
+metrics settings, the seat reference and the pipeline's code. This stage
+then only gathers them; a run without rows for the current settings (other
+``--weightings`` or ``study.toml``, changed code, or ``--force``) is
+recomputed from its signals, with the same function and the same result.
 """
 
 from __future__ import annotations
 
+import json
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -17,13 +29,12 @@ import pandas as pd
 import pyarrow as pa
 
 from pipeline.config import Metrics, StudyConfig
+from pipeline.errors import InputError
 from pipeline.parallel import map_items
-from pipeline.signal.metrics import batch_metrics, steady_slice
-from pipeline.signal.weighting import weight
+from pipeline.signal.metrics import combined_metrics, steady_slice
 from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, summary,
                                     update_rejected)
-from pipeline.errors import InputError
-from pipeline.tables import StreamingTable, cache_key, is_current, provenance
+from pipeline.tables import META_KEY, StreamingTable, cache_key, is_current, provenance
 
 STAGE = "metrics"
 OUTPUT = "trial_metrics.parquet"
@@ -39,59 +50,149 @@ SCHEMA = pa.schema([
 ])
 
 
+# One run's rows: every column but the rating sheet's level, which runs.parquet carries.
+RUN_SCHEMA = pa.schema([f for f in SCHEMA if f.name != "level"])
+CACHE_SUFFIX = ".metrics.arrow"
+
+
+def _pandas_schema() -> pa.Schema:
+    """SCHEMA with the pandas metadata the table carries (so pandas reads ``level`` as Int64)."""
+    dtypes = {_STR: "str", _F64: "float64", _I64: "int64", _BOOL: "bool"}
+    probe = pd.DataFrame({f.name: pd.Series([], dtype="Int64" if f.name == "level" else dtypes[f.type])
+                          for f in SCHEMA})
+    return pa.Table.from_pandas(probe, schema=SCHEMA, preserve_index=False).schema
+
+
+def run_parameters(config: StudyConfig) -> dict:
+    """What one run's metric rows depend on besides its export: the metrics settings and the seat point."""
+    return {"metrics": config.as_dict()["metrics"],
+            "seat_reference": [config.design.seat_reference_x_m, config.design.seat_reference_y_m]}
+
+
+def run_parameters_key(config: StudyConfig) -> str:
+    """Hash of :func:`run_parameters`, the pipeline version and its code (``pipeline.tables.cache_key``)."""
+    return cache_key(STAGE + "-run", run_parameters(config), [])
+
+
 def run_channels(run: dict, channels: list[dict], signals: dict, seat_reference) -> dict[str, dict]:
-    """All acceleration channels of a run, measured and derived, with their attributes."""
+    """All acceleration channels of a run, measured and derived, with their attributes.
+
+    ``combination`` is None for a measured channel and, for a derived one,
+    its coefficients on the measured channels (``derived_channels``).
+    """
     out = {}
     for c in channels:
         if c["quantity"] != "acceleration":
             continue
         out[c["name"]] = {"data": signals[c["name"]], "quantity": "linear", "axis": c["axis"],
                           "location": c["location"], "unit": "m/s^2", "clipped_samples": c["clipped_samples"],
-                          "from": c["name"]}
+                          "from": c["name"], "combination": None}
     out.update(derived_channels(channels, signals, seat_reference))
     return out
 
 
-def metrics_for_run(task: tuple[str, Metrics, tuple[float, float]]) -> dict:
-    """Worker: one run's metric rows, or a rejection if it cannot be analysed (never raises)."""
-    try:
-        return _metrics_for_run(task)
-    except Exception as err:  # noqa: BLE001 - one run's fault must not stop the others
-        where = Path(task[0]).name
-        return {"rejected": rejection_rows([InputError(f"signals/{where}", "", f"{type(err).__name__}: {err}")],
-                                           STAGE)[0]}
+def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metrics,
+              seat_reference: tuple[float, float]) -> pa.Table:
+    """One run's metric rows (``RUN_SCHEMA``): every channel, unweighted and with each of its weightings.
 
-
-def _metrics_for_run(task: tuple[str, Metrics, tuple[float, float]]) -> dict:
-    signals_file, metrics_cfg, seat_reference = task
-    run, channels, signals = load_run(Path(signals_file))
+    ``InputError`` for a run whose fades leave no steady part; anything else
+    that goes wrong is an exception too (the caller makes it the run's rejection).
+    """
     fs = run["sample_rate_hz"]
     try:
         steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
     except ValueError as err:
-        return {"rejected": rejection_rows([InputError(run["source_file"], "Wave@ramp", str(err))], STAGE)[0]}
+        raise InputError(run["source_file"], "Wave@ramp", str(err)) from None
     chans = run_channels(run, channels, signals, seat_reference)
     names = list(chans)
-    data = np.vstack([chans[n]["data"] for n in names])
-    # Which channels get which weighting; all channels of one weighting are weighted in one FFT.
-    wanted = {n: ("none", *metrics_cfg.for_channel(n, chans[n]["quantity"], chans[n]["axis"])) for n in names}
-    rows = []
-    for w in dict.fromkeys(w for ws in wanted.values() for w in ws):
-        idx = [i for i, n in enumerate(names) if w in wanted[n]]
-        a = data[idx]
-        aw = a if w == "none" else weight(a, fs, w)
-        m = batch_metrics(a, aw, fs, steady, metrics_cfg.mtvv_tau_s, metrics_cfg.mtvv_method)
-        for j, i in enumerate(idx):
-            ch = chans[names[i]]
-            rows.append({
-                "trial_id": run["trial_id"], "kind": run["kind"], "participant": run["participant"],
-                "mode": run["mode"], "frequency_hz": run["frequency_hz"], "channel": names[i],
-                "quantity": ch["quantity"], "location": ch["location"], "axis": ch["axis"], "weighting": w,
-                **{k: v[j].item() for k, v in m.items()}, "unit": ch["unit"],
-                "vdv_unit": ch["unit"].replace("s^2", "s^1.75"), "clipped_samples": ch["clipped_samples"],
-                "derived_from": ch["from"], "window_start_s": steady.start / fs, "window_end_s": steady.stop / fs,
-            })
-    return {"rows": rows}
+    index = {n: i for i, n in enumerate(names)}
+    combos = []
+    for ch in chans.values():
+        combo = ch["combination"]
+        combos.append({index[m]: k for m, k in combo.items()} if combo and set(combo) <= set(index) else None)
+    wanted = [("none", *metrics_cfg.for_channel(n, ch["quantity"], ch["axis"])) for n, ch in chans.items()]
+    data = np.vstack([ch["data"] for ch in chans.values()])
+    rows, weightings, m = combined_metrics(data, combos, wanted, fs, steady, metrics_cfg.mtvv_tau_s,
+                                           metrics_cfg.mtvv_method)
+    k = len(rows)
+    attr = lambda key: [chans[names[i]][key] for i in rows]  # noqa: E731
+    units = attr("unit")
+    columns = {
+        "trial_id": [run["trial_id"]] * k, "kind": [run["kind"]] * k, "participant": [run["participant"]] * k,
+        "mode": [run["mode"]] * k, "frequency_hz": [run["frequency_hz"]] * k, "channel": [names[i] for i in rows],
+        "quantity": attr("quantity"), "location": attr("location"), "axis": attr("axis"), "weighting": weightings,
+        **m, "unit": units, "vdv_unit": [u.replace("s^2", "s^1.75") for u in units],
+        "clipped_samples": attr("clipped_samples"), "derived_from": attr("from"),
+        "window_start_s": [steady.start / fs] * k, "window_end_s": [steady.stop / fs] * k,
+    }
+    return pa.table(columns, schema=RUN_SCHEMA)
+
+
+# --- the per-run rows stored by extract ------------------------------------------
+
+def cache_file(signals_file: Path) -> Path:
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.metrics.arrow``."""
+    signals_file = Path(signals_file)
+    return signals_file.with_name(signals_file.stem + CACHE_SUFFIX)
+
+
+def _cache_meta(source_sha256: str, parameters_key: str) -> dict[bytes, bytes]:
+    return {META_KEY: json.dumps({"source_sha256": source_sha256, "parameters_key": parameters_key},
+                                 sort_keys=True).encode()}
+
+
+def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signals: dict,
+                      metrics_cfg: Metrics, seat_reference: tuple[float, float], parameters_key: str) -> bool:
+    """Store one run's rows (:func:`run_table`) next to its signals; False if the run cannot be analysed.
+
+    ``signals`` must be what :func:`pipeline.stages.common.load_run` gives
+    back from the signals file (float32 values as float64), so the stored
+    rows are exactly those this stage would compute. A run that cannot be
+    analysed is stored as nothing: the stage recomputes it and reports why.
+    """
+    try:
+        table = run_table(run, channels, signals, metrics_cfg, seat_reference)
+    except Exception:  # noqa: BLE001 - the metrics stage rejects the run, with the reason
+        return False
+    path = cache_file(signals_file)
+    table = table.replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f, pa.ipc.new_file(f, table.schema) as writer:
+            writer.write_table(table)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+    return True
+
+
+def _cached(signals_file: Path, source_sha256: str, parameters_key: str, read: bool) -> pa.Table | bool | None:
+    path = cache_file(signals_file)
+    try:
+        with pa.memory_map(str(path)) as source:
+            reader = pa.ipc.open_file(source)
+            if (reader.schema.metadata or {}).get(META_KEY) != _cache_meta(source_sha256, parameters_key)[META_KEY]:
+                return None
+            return reader.read_all().replace_schema_metadata(None) if read else True
+    except (OSError, pa.ArrowInvalid):
+        return None
+
+
+# --- the stage -------------------------------------------------------------------
+
+def metrics_for_run(task: tuple[str, Metrics, tuple[float, float]]) -> dict:
+    """Worker: one run's metric rows ``{"table"}`` from its signals, or ``{"rejected"}`` (never raises)."""
+    signals_file, metrics_cfg, seat_reference = task
+    try:
+        run, channels, signals = load_run(Path(signals_file))
+        return {"table": run_table(run, channels, signals, metrics_cfg, seat_reference)}
+    except InputError as err:
+        return {"rejected": rejection_rows([err], STAGE)[0]}
+    except Exception as err:  # noqa: BLE001 - one run's fault must not stop the others
+        where = Path(signals_file).name
+        return {"rejected": rejection_rows([InputError(f"signals/{where}", "", f"{type(err).__name__}: {err}")],
+                                           STAGE)[0]}
 
 
 def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, executor="process",
@@ -108,26 +209,33 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
         summary(STAGE, runs=len(runs), rejected=0, status="up to date, not recomputed")
         return {"skipped": True}
     seat_reference = (cfg.design.seat_reference_x_m, cfg.design.seat_reference_y_m)
-    tasks = [(str(out_dir / f), cfg.metrics, seat_reference) for f in runs["signals_file"]]
+    run_key = run_parameters_key(cfg)
+    files = [out_dir / f for f in runs["signals_file"]]
+    shas = list(runs["source_sha256"])
+    stored = [not force and _cached(f, sha, run_key, read=False) is True for f, sha in zip(files, shas)]
+    computed = map_items(metrics_for_run, [(str(f), cfg.metrics, seat_reference)
+                                           for f, hit in zip(files, stored) if not hit],
+                         jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE)
+    schema = _pandas_schema()
+    levels = [None if pd.isna(v) else int(v) for v in runs["level"]]  # the rating sheet's label, from runs.parquet
     rejected, batch, n_rows = [], [], 0
-    level = runs.set_index("trial_id")["level"]  # the rating sheet's label, carried by runs.parquet
     with StreamingTable(out_dir / OUTPUT, provenance(STAGE, "trial_metrics", sources, params), SCHEMA) as table:
-        for res in map_items(metrics_for_run, tasks, jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE):
+        for f, sha, hit, level in zip(files, shas, stored, levels):
+            res = {"table": _cached(f, sha, run_key, read=True)} if hit else next(computed)
+            if res.get("table") is None:  # a stored file that went away since: recompute it here
+                res = metrics_for_run((str(f), cfg.metrics, seat_reference)) if hit else res
             if "rejected" in res:
                 rejected.append(res["rejected"])
                 continue
-            batch.extend(res["rows"])
-            if len(batch) >= 5_000:  # bounds the main process's memory, whatever the study's size
-                table.write(_frame(batch, level))
-                batch = []
-        table.write(_frame(batch, level))
+            rows = res["table"]
+            batch.append(rows.add_column(5, schema.field("level"), pa.array([level] * len(rows), _I64)))
+            n_rows += len(rows)
+            if n_rows >= 5_000:  # bounds the main process's memory, whatever the study's size
+                table.write(pa.concat_tables(batch).cast(schema))
+                batch, n_rows = [], 0
+        if batch:
+            table.write(pa.concat_tables(batch).cast(schema))
         n_rows = table.rows
     update_rejected(out_dir, STAGE, rejected)
     summary(STAGE, runs_read=len(runs), rejected=len(rejected), rows=n_rows, tables_written=OUTPUT)
     return {"rows": n_rows, "rejected": len(rejected)}
-
-
-def _frame(rows: list[dict], level: pd.Series) -> pd.DataFrame:
-    df = pd.DataFrame(rows, columns=[c for c in SCHEMA.names if c != "level"])
-    df.insert(5, "level", df["trial_id"].map(level).astype("Int64"))
-    return df

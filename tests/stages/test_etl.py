@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import re
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -291,3 +292,44 @@ def test_unreadable_export_is_rejected_and_the_rest_go_on(toy_copy, tmp_path, mo
     assert len(pd.read_parquet(tmp_path / "runs.parquet")) == n - 1
     assert rej["source"].tolist() == [bad.relative_to(toy_copy).as_posix()]
     assert "cannot read file: Permission denied" in rej["reason"].iloc[0]
+
+
+def test_metrics_gathers_extracts_rows_and_recomputes_when_settings_change(toy_copy, tmp_path):
+    """Extract computes each run's metric rows in its one pass; metrics gathers them, and recomputes
+    from signals/ (same tables) under --force or when the metrics settings are not those they were made for."""
+    from pipeline.stages.metrics import CACHE_SUFFIX
+
+    def table():
+        return pd.read_parquet(tmp_path / "trial_metrics.parquet")
+
+    assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    runs = pd.read_parquet(tmp_path / "runs.parquet")
+    stored = sorted(p.name for p in (tmp_path / "signals").glob(f"*{CACHE_SUFFIX}"))
+    assert stored == sorted(Path(f).stem + CACHE_SUFFIX for f in runs["signals_file"])
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    gathered = table()
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2", "--force"]) == 0
+    pd.testing.assert_frame_equal(table(), gathered)
+    assert read_provenance(tmp_path / "trial_metrics.parquet")["stage"] == "metrics"
+
+    # Other settings than extract's: every run is recomputed, with those settings.
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2", "--weightings", "Wd"]) == 0
+    assert set(table()["weighting"]) == {"none", "Wd"}
+    (toy_copy / "study.toml").write_text('[metrics]\nweightings = ["Wj"]\nmtvv_method = "exponential"\n')
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    recomputed = table()
+    assert set(recomputed["weighting"]) == {"none", "Wj"}
+    # Extract on unchanged exports does not redo them; metrics still follows study.toml.
+    assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2", "--force"]) == 0
+    pd.testing.assert_frame_equal(table(), recomputed)
+    # New exports' rows follow study.toml from the start.
+    shutil.rmtree(tmp_path / "signals")
+    assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    pd.testing.assert_frame_equal(table(), recomputed)
+    # A stale export's rows go with its signals.
+    gone = sorted((toy_copy / "dynosoft").rglob("*.xml"))[0]
+    gone.unlink()
+    assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
+    assert len(list((tmp_path / "signals").glob(f"*{CACHE_SUFFIX}"))) == len(runs) - 1
