@@ -405,18 +405,17 @@ def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: f
         out: dict[tuple[int, str], np.ndarray] = {}
         for nfft, group in by_length.items():
             spec = weighting.padded_spectrum(signals[measured], nfft)
-            mix = np.zeros((len(group), len(measured)))  # each row's combination of the measured spectra
+            mixed = np.empty((len(group), spec.shape[-1]), dtype=complex)
             for g, r in enumerate(group):
-                for j, c in _members(rows[r][0], combos).items():
-                    mix[g, position[j]] = c
-            y = weighting.from_spectra(mix @ spec, fs, [rows[r][1] for r in group], nfft, n)
+                mixed[g] = _combine({position[j]: c for j, c in _members(rows[r][0], combos).items()}, spec)
+            y = weighting.from_spectra(mixed, fs, [rows[r][1] for r in group], nfft, n)
             blocks.append((group, y))
             out.update({rows[r]: y[g] for g, r in enumerate(group)})
         if combined:
             y = np.empty((len(combined), n))
             for g, r in enumerate(combined):
                 i, w = rows[r]
-                y[g] = sum(c * out[j, w] for j, c in combos[i].items())
+                y[g] = _combine(combos[i], {j: out[j, w] for j in combos[i]})
             blocks.append((combined, y))
     channel = np.array([i for i, _ in rows], dtype=int)
     unweighted_rms = _steady_rms(signals, steady)
@@ -426,6 +425,16 @@ def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: f
         for key, values in m.items():
             result.setdefault(key, np.empty(len(rows), dtype=values.dtype))[positions] = values
     return channel, [w for _, w in rows], result
+
+
+def _combine(coefficients: dict[int, float], rows) -> np.ndarray:
+    """sum(c * rows[j]), elementwise: a matrix product would start BLAS threads in every worker."""
+    if len(coefficients) == 1 and next(iter(coefficients.values())) == 1.0:
+        return rows[next(iter(coefficients))]
+    total = None
+    for j, c in coefficients.items():
+        total = c * rows[j] if total is None else total + c * rows[j]
+    return total
 
 
 def _members(i: int, combos) -> dict[int, float]:

@@ -113,7 +113,8 @@ def derived_channels(channels: list[dict], signals: dict[str, np.ndarray],
             rows = pad_motion_operator(xy) if prefix == "pad" else plane_motion_operator(xy, seat_reference)
         except ValueError:
             continue
-        motion = {part: row @ acc for part, row in rows.items()}  # pad_motion / plane_motion, one fit per group
+        # pad_motion / plane_motion from one fit per group; elementwise (a matrix product starts BLAS threads)
+        motion = {part: sum(c * a for c, a in zip(row, acc)) for part, row in rows.items()}
         clipped = int(sum(c["clipped_samples"] for c in members))
         names = ",".join(c["name"] for c in members)
         for part, data in motion.items():
