@@ -119,6 +119,19 @@ def write_table(df: pd.DataFrame | pa.Table, path: str | os.PathLike, prov: Mapp
     return path
 
 
+def pandas_schema(schema: pa.Schema, nullable_int: Iterable[str] = ()) -> pa.Schema:
+    """``schema`` with the pandas metadata ``pa.Table.from_pandas`` gives a frame of these columns.
+
+    For tables built in Arrow but read with pandas as if written from it:
+    strings as ``str``, ``nullable_int`` columns as ``Int64``.
+    """
+    nullable_int = set(nullable_int)
+    dtypes = {pa.string(): "str", pa.float64(): "float64", pa.int64(): "int64", pa.bool_(): "bool"}
+    probe = pd.DataFrame({f.name: pd.Series([], dtype="Int64" if f.name in nullable_int else dtypes[f.type])
+                          for f in schema})
+    return pa.Table.from_pandas(probe, schema=schema, preserve_index=False).schema
+
+
 class StreamingTable:
     """Write a table in batches (bounded memory), atomically, with provenance.
 

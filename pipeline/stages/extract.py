@@ -14,6 +14,8 @@ and duplicated ``Test@id`` go to ``rejected.parquet``.
 from __future__ import annotations
 
 import hashlib
+import os
+import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -30,7 +32,7 @@ from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
 from pipeline.stages import metrics
 from pipeline.stages.common import rejection_rows, summary, update_rejected
-from pipeline.tables import StreamingTable, provenance, read_provenance, sha256_file, write_table
+from pipeline.tables import StreamingTable, pandas_schema, provenance, read_provenance, sha256_file, write_table
 
 STAGE = "extract"
 SIGNALS_DIR = "signals"
@@ -71,7 +73,7 @@ def channel_records(export: Export) -> list[dict]:
 
 
 def extract_file(task: tuple[str, str, str]) -> dict:
-    """Worker: one export -> ``{"run", "channels"}`` or ``{"rejected"}``. Never raises on bad input.
+    """Worker: one export -> ``{"run", "channels", "cached"}`` or ``{"rejected"}``. Never raises on bad input.
 
     Anything else that goes wrong with one file (unreadable, or a fault of
     ours) is also that file's rejection, with the reason, so one file never
@@ -98,7 +100,7 @@ def _extract_file(task: tuple) -> dict:
     cached = read_provenance(target) if target.exists() else None
     if cached and cached.get("run", {}).get("source_sha256") == sha:
         run = dict(cached["run"], source_file=rel)
-        return {"run": run, "channels": cached["channels"], "cached": True}
+        return {"run": run, "channels": channel_batch(cached["channels"]), "cached": True}
     export = parse_export(data, source=rel)
     run = run_record(export, rel, sha, signals_rel)
     channels = channel_records(export)
@@ -106,14 +108,66 @@ def _extract_file(task: tuple) -> dict:
     table = pa.table({name: pa.array(values) for name, values in stored.items()})
     prov = provenance(STAGE, "signals", [{"path": rel, "sha256": sha}], {})
     prov.update(run=run, channels=channels)
-    # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster.
-    write_table(table, target, prov, compression="lz4", use_dictionary=False)
+    # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster;
+    # and nothing filters signals by value, so no min/max statistics (a quarter of the write).
+    write_table(table, target, prov, compression="lz4", use_dictionary=False, write_statistics=False)
     if metrics_settings is not None:
         # One pass: the run's metric rows while its signals are in memory, from the stored
         # (float32) values, so that they are exactly what the metrics stage would compute.
         signals = {name: values.astype(np.float64) for name, values in stored.items()}
         metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
-    return {"run": run, "channels": channels, "cached": False}
+    return {"run": run, "channels": channel_batch(channels), "cached": False}
+
+
+def channel_batch(channels: list[dict]) -> pa.RecordBatch:
+    """A run's channel records as one Arrow batch (``CHANNEL_RECORD_SCHEMA``), made in the worker."""
+    return pa.RecordBatch.from_pylist(channels, schema=CHANNEL_RECORD_SCHEMA)
+
+
+def _runs_table(layout: RawLayout, runs: list[dict], rejected: list[dict]) -> tuple[pd.DataFrame, list[int], list]:
+    """runs.parquet's rows (duplicated ``Test@id`` rejected, levels from the sheets), sorted by trial_id,
+    with the position of each kept run in ``runs``; and the rejections, the duplicates added."""
+    # The contract refuses two files with the same Test@id: neither can be trusted to be "the" run.
+    by_id = defaultdict(list)
+    for r in runs:
+        by_id[r["trial_id"]].append(r["source_file"])
+    dup = {t: files for t, files in by_id.items() if len(files) > 1}
+    for r in runs:
+        if r["trial_id"] in dup:
+            others = [f for f in dup[r["trial_id"]] if f != r["source_file"]]
+            rejected.extend(rejection_rows([InputError(r["source_file"], "Test@id",
+                            f"duplicate Test@id '{r['trial_id']}' (also in {', '.join(others)})")], STAGE))
+    kept = [i for i, r in enumerate(runs) if r["trial_id"] not in dup]
+    levels = _levels_from_sheets(layout)
+    rows = []
+    for i in kept:
+        r = runs[i]
+        r["level"] = levels.get(r["trial_id"]) if r["kind"] == "exposure" else None
+        rows.append(r)
+    runs_df = pd.DataFrame(rows, columns=RUN_COLUMNS)
+    runs_df["_position"] = kept
+    runs_df = runs_df.sort_values("trial_id", kind="stable")
+    positions = runs_df.pop("_position").tolist()
+    runs_df["level"] = runs_df["level"].astype("Int64")
+    return runs_df, positions, rejected
+
+
+def _write_channels(path: Path, prov: dict, spill: str, batches: list[int], runs_df: pd.DataFrame) -> None:
+    """channels.parquet: batch ``batches[k]`` of the spill file for row k of ``runs_df``, in 500-run chunks."""
+    schema = pandas_schema(CHANNEL_SCHEMA)
+    with pa.memory_map(spill) as source, StreamingTable(path, prov, CHANNEL_SCHEMA) as table:
+        reader = pa.ipc.open_file(source)
+        chunk = []
+        for b, tid, rel in zip(batches, runs_df["trial_id"], runs_df["source_file"]):
+            rb = reader.get_batch(b)
+            k = rb.num_rows
+            chunk.append(pa.Table.from_batches([rb]).add_column(0, "trial_id", pa.array([tid] * k, pa.string()))
+                         .append_column("source_file", pa.array([rel] * k, pa.string())))
+            if len(chunk) == 500:
+                table.write(pa.concat_tables(chunk).cast(schema))
+                chunk = []
+        if chunk:
+            table.write(pa.concat_tables(chunk).cast(schema))
 
 
 def _levels_from_sheets(layout: RawLayout) -> dict[str, int]:
@@ -146,44 +200,30 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     signals_dir.mkdir(parents=True, exist_ok=True)
     settings = _metrics_settings(layout, config)
     tasks = [(str(p), layout.relative(p), str(signals_dir), settings) for p in layout.exports]
-    runs, rejected, cached = [], [], 0
-    for res in map_items(extract_file, tasks, jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE):
-        if "rejected" in res:
-            rejected.append(res["rejected"])
-            continue
-        cached += res["cached"]
-        runs.append(res["run"])  # the channels stay in the signal file's metadata (memory: one row per run)
-
-    # The contract refuses two files with the same Test@id: neither can be trusted to be "the" run.
-    by_id = defaultdict(list)
-    for r in runs:
-        by_id[r["trial_id"]].append(r["source_file"])
-    dup = {t: files for t, files in by_id.items() if len(files) > 1}
-    for r in runs:
-        if r["trial_id"] in dup:
-            others = [f for f in dup[r["trial_id"]] if f != r["source_file"]]
-            rejected.extend(rejection_rows([InputError(r["source_file"], "Test@id",
-                            f"duplicate Test@id '{r['trial_id']}' (also in {', '.join(others)})")], STAGE))
-    runs = [r for r in runs if r["trial_id"] not in dup]
-
-    levels = _levels_from_sheets(layout)
-    for r in runs:
-        r["level"] = levels.get(r["trial_id"]) if r["kind"] == "exposure" else None
-
-    runs_df = pd.DataFrame(runs, columns=RUN_COLUMNS).sort_values("trial_id", kind="stable")
-    runs_df["level"] = runs_df["level"].astype("Int64")
-    sources = [{"path": r["source_file"], "sha256": r["source_sha256"]} for r in runs]
-    sources += [{"path": layout.relative(p), "sha256": sha256_file(p)} for p in layout.rating_sheets]
-    params = {"raw": str(layout.root)}
-    write_table(runs_df, out_dir / "runs.parquet", provenance(STAGE, "runs", sources, params))
-    with StreamingTable(out_dir / "channels.parquet", provenance(STAGE, "channels", sources, params),
-                        CHANNEL_SCHEMA) as table:
-        for start in range(0, len(runs_df), 500):
-            rows = []
-            for tid, rel, sig in runs_df[["trial_id", "source_file", "signals_file"]].iloc[start:start + 500].itertuples(
-                    index=False):
-                rows += [dict(c, trial_id=tid, source_file=rel) for c in read_provenance(out_dir / sig)["channels"]]
-            table.write(pd.DataFrame(rows, columns=CHANNEL_SCHEMA.names))
+    # Each run's channel records go to a spill file as they come (memory: one row per run),
+    # one Arrow batch per run, read back by position in the tables' order.
+    fd, spill = tempfile.mkstemp(dir=out_dir, prefix=".channels.", suffix=".arrow")
+    os.close(fd)
+    try:
+        runs, rejected, cached = [], [], 0
+        with pa.ipc.new_file(spill, CHANNEL_RECORD_SCHEMA) as spill_writer:
+            for res in map_items(extract_file, tasks, jobs=jobs, executor=executor, scheduler=scheduler,
+                                 desc=STAGE):
+                if "rejected" in res:
+                    rejected.append(res["rejected"])
+                    continue
+                cached += res["cached"]
+                runs.append(res["run"])  # run i's channels are batch i
+                spill_writer.write_batch(res["channels"])
+        runs_df, batches, rejected = _runs_table(layout, runs, rejected)
+        sources = [{"path": runs[i]["source_file"], "sha256": runs[i]["source_sha256"]} for i in sorted(batches)]
+        sources += [{"path": layout.relative(p), "sha256": sha256_file(p)} for p in layout.rating_sheets]
+        params = {"raw": str(layout.root)}
+        write_table(runs_df, out_dir / "runs.parquet", provenance(STAGE, "runs", sources, params))
+        _write_channels(out_dir / "channels.parquet", provenance(STAGE, "channels", sources, params),
+                        spill, batches, runs_df)
+    finally:
+        Path(spill).unlink(missing_ok=True)
     update_rejected(out_dir, STAGE, rejected)
 
     keep = {Path(f).stem for f in runs_df["signals_file"]}
@@ -207,3 +247,4 @@ CHANNEL_SCHEMA = pa.schema([
     ("location", _S), ("axis", _S), ("x", _F), ("y", _F), ("z", _F), ("corner", _S),
     ("sensitivity_v_per_g", _F), ("offset_v", _F), ("range", _F), ("clipped_samples", _I), ("source_file", _S),
 ])
+CHANNEL_RECORD_SCHEMA = pa.schema([f for f in CHANNEL_SCHEMA if f.name not in ("trial_id", "source_file")])

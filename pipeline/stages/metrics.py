@@ -34,7 +34,7 @@ from pipeline.parallel import map_items
 from pipeline.signal.metrics import combined_metrics, steady_slice
 from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, summary,
                                     update_rejected)
-from pipeline.tables import META_KEY, StreamingTable, cache_key, is_current, provenance
+from pipeline.tables import META_KEY, StreamingTable, cache_key, is_current, pandas_schema, provenance
 
 STAGE = "metrics"
 OUTPUT = "trial_metrics.parquet"
@@ -53,14 +53,6 @@ SCHEMA = pa.schema([
 # One run's rows: every column but the rating sheet's level, which runs.parquet carries.
 RUN_SCHEMA = pa.schema([f for f in SCHEMA if f.name != "level"])
 CACHE_SUFFIX = ".metrics.arrow"
-
-
-def _pandas_schema() -> pa.Schema:
-    """SCHEMA with the pandas metadata the table carries (so pandas reads ``level`` as Int64)."""
-    dtypes = {_STR: "str", _F64: "float64", _I64: "int64", _BOOL: "bool"}
-    probe = pd.DataFrame({f.name: pd.Series([], dtype="Int64" if f.name == "level" else dtypes[f.type])
-                          for f in SCHEMA})
-    return pa.Table.from_pandas(probe, schema=SCHEMA, preserve_index=False).schema
 
 
 def run_parameters(config: StudyConfig) -> dict:
@@ -216,7 +208,7 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
     computed = map_items(metrics_for_run, [(str(f), cfg.metrics, seat_reference)
                                            for f, hit in zip(files, stored) if not hit],
                          jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE)
-    schema = _pandas_schema()
+    schema = pandas_schema(SCHEMA, nullable_int=["level"])  # pandas reads level as Int64, as it always has
     levels = [None if pd.isna(v) else int(v) for v in runs["level"]]  # the rating sheet's label, from runs.parquet
     rejected, batch, n_rows = [], [], 0
     with StreamingTable(out_dir / OUTPUT, provenance(STAGE, "trial_metrics", sources, params), SCHEMA) as table:
