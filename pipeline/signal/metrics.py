@@ -405,9 +405,8 @@ def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: f
         out: dict[tuple[int, str], np.ndarray] = {}
         for nfft, group in by_length.items():
             spec = weighting.padded_spectrum(signals[measured], nfft)
-            mixed = np.empty((len(group), spec.shape[-1]), dtype=complex)
-            for g, r in enumerate(group):
-                mixed[g] = _combine({position[j]: c for j, c in _members(rows[r][0], combos).items()}, spec)
+            mixed = [_combine({position[j]: c for j, c in _members(rows[r][0], combos).items()}, spec)
+                     for r in group]
             y = weighting.from_spectra(mixed, fs, [rows[r][1] for r in group], nfft, n)
             blocks.append((group, y))
             out.update({rows[r]: y[g] for g, r in enumerate(group)})

@@ -280,13 +280,15 @@ def from_spectrum(spectrum: np.ndarray, fs: float, name: str, nfft: int, n: int)
     return scipy.fft.irfft(spectrum * _grid_response(name, nfft, float(fs)), n=nfft, axis=-1)[..., :n]
 
 
-def from_spectra(spectra: np.ndarray, fs: float, names, nfft: int, n: int) -> np.ndarray:
-    """:func:`from_spectrum` of each row of ``spectra`` (rows, bins) with its own weighting ``names[row]``."""
-    names = list(names)
-    product = np.empty(spectra.shape, dtype=complex)
-    for name in dict.fromkeys(names):
-        rows = [r for r, nm in enumerate(names) if nm == name]
-        product[rows] = spectra[rows] * _grid_response(name, nfft, float(fs))
+def from_spectra(spectra, fs: float, names, nfft: int, n: int) -> np.ndarray:
+    """:func:`from_spectrum` of each spectrum in ``spectra`` (1-D each) with its own weighting ``names[k]``.
+
+    One inverse transform for them all; returns (len(spectra), n).
+    """
+    spectra, names = list(spectra), list(names)
+    product = np.empty((len(spectra), nfft // 2 + 1), dtype=complex)
+    for k, (spectrum, name) in enumerate(zip(spectra, names)):
+        np.multiply(spectrum, _grid_response(name, nfft, float(fs)), out=product[k])
     return scipy.fft.irfft(product, n=nfft, axis=-1)[..., :n]
 
 
