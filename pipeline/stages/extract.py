@@ -226,9 +226,15 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
         Path(spill).unlink(missing_ok=True)
     update_rejected(out_dir, STAGE, rejected)
 
+    # signals/<sha>.parquet and the metric rows signals/<sha>.metrics-<key>.arrow of the runs kept,
+    # those rows only for the current settings
     keep = {Path(f).stem for f in runs_df["signals_file"]}
-    for stale in signals_dir.glob("*"):  # signals/<sha>.parquet and the metric rows signals/<sha>.metrics.arrow
-        if stale.is_file() and not stale.name.startswith(".") and stale.name.split(".")[0] not in keep:
+    rows_for = {metrics.cache_file(Path(f), settings[2]).name for f in runs_df["signals_file"]} if settings else None
+    for stale in signals_dir.glob("*"):
+        name = stale.name
+        if not stale.is_file() or name.startswith("."):
+            continue
+        if name.split(".")[0] not in keep or (rows_for is not None and ".metrics-" in name and name not in rows_for):
             stale.unlink()
     summary(STAGE, files_read=len(tasks), runs=len(runs_df), rejected=len(rejected),
             unchanged_exports_not_reparsed=cached, tables_written="runs.parquet channels.parquet signals/")

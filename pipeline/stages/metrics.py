@@ -10,7 +10,7 @@ the whole run, MTVV and the ISO 2631-1 ratio flags
 One pass per export: the extract worker, which has the run's signals in
 memory, computes the run's metric rows for the study's metrics settings
 (:func:`cache_run_metrics`) and stores them next to the signals as
-``signals/<sha>.metrics.arrow``, keyed by the export's hash and a hash of the
+``signals/<sha>.metrics-<key>.arrow``, keyed by the export's hash and a hash of the
 metrics settings, the seat reference and the pipeline's code. This stage
 then only gathers them; a run without rows for the current settings (other
 ``--weightings`` or ``study.toml``, changed code, or ``--force``) is
@@ -52,7 +52,7 @@ SCHEMA = pa.schema([
 
 # One run's rows: every column but the rating sheet's level, which runs.parquet carries.
 RUN_SCHEMA = pa.schema([f for f in SCHEMA if f.name != "level"])
-CACHE_SUFFIX = ".metrics.arrow"
+CACHE_GLOB = "*.metrics-*.arrow"  # signals/<sha>.metrics-<settings key>.arrow
 
 
 def run_parameters(config: StudyConfig) -> dict:
@@ -122,10 +122,11 @@ def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metri
 
 # --- the per-run rows stored by extract ------------------------------------------
 
-def cache_file(signals_file: Path) -> Path:
-    """``signals/<sha>.parquet`` -> ``signals/<sha>.metrics.arrow``."""
+def cache_file(signals_file: Path, parameters_key: str) -> Path:
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.metrics-<key>.arrow``: whether rows for these
+    settings exist is one ``stat``; the file's metadata holds the whole key and the export's hash."""
     signals_file = Path(signals_file)
-    return signals_file.with_name(signals_file.stem + CACHE_SUFFIX)
+    return signals_file.with_name(f"{signals_file.stem}.metrics-{parameters_key[:16]}.arrow")
 
 
 def _cache_meta(source_sha256: str, parameters_key: str) -> dict[bytes, bytes]:
@@ -146,7 +147,7 @@ def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signa
         table = run_table(run, channels, signals, metrics_cfg, seat_reference)
     except Exception:  # noqa: BLE001 - the metrics stage rejects the run, with the reason
         return False
-    path = cache_file(signals_file)
+    path = cache_file(signals_file, parameters_key)
     table = table.replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
     try:
@@ -159,14 +160,14 @@ def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signa
     return True
 
 
-def _cached(signals_file: Path, source_sha256: str, parameters_key: str, read: bool) -> pa.Table | bool | None:
-    path = cache_file(signals_file)
+def _cached(signals_file: Path, source_sha256: str, parameters_key: str) -> pa.Table | None:
+    """The rows extract stored for this export and these settings, or None."""
     try:
-        with pa.memory_map(str(path)) as source:
+        with pa.memory_map(str(cache_file(signals_file, parameters_key))) as source:
             reader = pa.ipc.open_file(source)
             if (reader.schema.metadata or {}).get(META_KEY) != _cache_meta(source_sha256, parameters_key)[META_KEY]:
                 return None
-            return reader.read_all().replace_schema_metadata(None) if read else True
+            return reader.read_all().replace_schema_metadata(None)
     except (OSError, pa.ArrowInvalid):
         return None
 
@@ -204,7 +205,7 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
     run_key = run_parameters_key(cfg)
     files = [out_dir / f for f in runs["signals_file"]]
     shas = list(runs["source_sha256"])
-    stored = [not force and _cached(f, sha, run_key, read=False) is True for f, sha in zip(files, shas)]
+    stored = [not force and cache_file(f, run_key).exists() for f in files]
     computed = map_items(metrics_for_run, [(str(f), cfg.metrics, seat_reference)
                                            for f, hit in zip(files, stored) if not hit],
                          jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE)
@@ -213,9 +214,9 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
     rejected, batch, n_rows = [], [], 0
     with StreamingTable(out_dir / OUTPUT, provenance(STAGE, "trial_metrics", sources, params), SCHEMA) as table:
         for f, sha, hit, level in zip(files, shas, stored, levels):
-            res = {"table": _cached(f, sha, run_key, read=True)} if hit else next(computed)
-            if res.get("table") is None:  # a stored file that went away since: recompute it here
-                res = metrics_for_run((str(f), cfg.metrics, seat_reference)) if hit else res
+            res = {"table": _cached(f, sha, run_key)} if hit else next(computed)
+            if hit and res["table"] is None:  # not for this export after all, or unreadable: recompute it here
+                res = metrics_for_run((str(f), cfg.metrics, seat_reference))
             if "rejected" in res:
                 rejected.append(res["rejected"])
                 continue

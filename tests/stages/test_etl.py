@@ -297,15 +297,15 @@ def test_unreadable_export_is_rejected_and_the_rest_go_on(toy_copy, tmp_path, mo
 def test_metrics_gathers_extracts_rows_and_recomputes_when_settings_change(toy_copy, tmp_path):
     """Extract computes each run's metric rows in its one pass; metrics gathers them, and recomputes
     from signals/ (same tables) under --force or when the metrics settings are not those they were made for."""
-    from pipeline.stages.metrics import CACHE_SUFFIX
+    from pipeline.stages.metrics import CACHE_GLOB
 
     def table():
         return pd.read_parquet(tmp_path / "trial_metrics.parquet")
 
     assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
     runs = pd.read_parquet(tmp_path / "runs.parquet")
-    stored = sorted(p.name for p in (tmp_path / "signals").glob(f"*{CACHE_SUFFIX}"))
-    assert stored == sorted(Path(f).stem + CACHE_SUFFIX for f in runs["signals_file"])
+    stored = sorted(p.name.split(".")[0] for p in (tmp_path / "signals").glob(CACHE_GLOB))
+    assert stored == sorted(Path(f).stem for f in runs["signals_file"])
     assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
     gathered = table()
     assert main(["metrics", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2", "--force"]) == 0
@@ -332,4 +332,4 @@ def test_metrics_gathers_extracts_rows_and_recomputes_when_settings_change(toy_c
     gone = sorted((toy_copy / "dynosoft").rglob("*.xml"))[0]
     gone.unlink()
     assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
-    assert len(list((tmp_path / "signals").glob(f"*{CACHE_SUFFIX}"))) == len(runs) - 1
+    assert len(list((tmp_path / "signals").glob(CACHE_GLOB))) == len(runs) - 1
