@@ -68,6 +68,8 @@ def _dispatch(func, items, jobs, executor, scheduler) -> Iterable:
     if jobs == 1 or len(items) <= 1:
         yield from map(func, items)
         return
-    chunk = max(1, len(items) // (jobs * 8))
+    # Workers take chunks as they finish one, so the last chunk sets how long the others wait at
+    # the end: a few items a chunk keeps that short and the per-chunk cost still negligible.
+    chunk = max(1, min(len(items) // (jobs * 8), 4))
     with ProcessPoolExecutor(max_workers=jobs) as pool:
         yield from pool.map(func, items, chunksize=chunk)
