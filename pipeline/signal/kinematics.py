@@ -16,6 +16,8 @@ plane exactly; four pads give the least-squares plane.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 
@@ -23,15 +25,23 @@ def plane_operator(xy: np.ndarray) -> np.ndarray:
     """The (3, n_sensors) matrix P with ``(a0, s_x, s_y) = P @ acc`` (see :func:`plane_fit`).
 
     The fit is linear in the accelerations, so every derived channel is a fixed
-    combination of the sensors' signals: a row vector times ``acc``.
+    combination of the sensors' signals: a row vector times ``acc``. (Read
+    only: the same sensor layout, run after run, gives the same matrix.)
     """
     xy = np.asarray(xy, dtype=float)
     if xy.ndim != 2 or xy.shape[1:] != (2,) or xy.shape[0] < 3:
         raise ValueError(f"need >= 3 sensors with (x, y) positions; got xy {xy.shape}")
-    design = np.column_stack([np.ones(len(xy)), xy])
+    return _plane_operator(tuple(map(tuple, xy.tolist())))
+
+
+@functools.lru_cache(maxsize=256)
+def _plane_operator(xy: tuple[tuple[float, float], ...]) -> np.ndarray:
+    design = np.column_stack([np.ones(len(xy)), np.array(xy)])
     if np.linalg.matrix_rank(design) < 3:
-        raise ValueError(f"sensor positions {xy.tolist()} are collinear: the plane's tilt is undetermined")
-    return np.linalg.pinv(design)  # exact for 3 sensors, least squares for more
+        raise ValueError(f"sensor positions {[list(p) for p in xy]} are collinear: the plane's tilt is undetermined")
+    p = np.linalg.pinv(design)  # exact for 3 sensors, least squares for more
+    p.setflags(write=False)
+    return p
 
 
 def plane_fit(acc: np.ndarray, xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -390,6 +390,7 @@ def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: f
         channels = [rows[r][0] for r in none]
         blocks.append((none, signals if channels == list(range(len(signals))) else signals[channels]))
     weighted = [r for r, (_, w) in enumerate(rows) if w != "none"]
+    weighted_names = [w for w in order if w != "none"]
     if weighted:
         weighting.check_finite(signals)
         have = {rows[r] for r in weighted if combos[rows[r][0]] is None}
@@ -400,8 +401,9 @@ def combined_metrics(signals, combos, wanted, fs: float, steady: slice, tau_s: f
         measured = sorted({j for r in transformed for j in _members(rows[r][0], combos)})
         position = {j: k for k, j in enumerate(measured)}
         by_length: dict[int, list[int]] = {}
+        lengths = {w: weighting.padded_length(n, fs, (w,)) for w in weighted_names}
         for r in transformed:
-            by_length.setdefault(weighting.padded_length(n, fs, (rows[r][1],)), []).append(r)
+            by_length.setdefault(lengths[rows[r][1]], []).append(r)
         out: dict[tuple[int, str], np.ndarray] = {}
         for nfft, group in by_length.items():
             spec = weighting.padded_spectrum(signals[measured], nfft)
