@@ -16,11 +16,11 @@ STAGE_ARGS = --raw $(RAW) --out $(OUT) $(if $(JOBS),--jobs $(JOBS)) $(if $(STRIC
 
 .PHONY: all install raw extract metrics transmissibility ratings statistics check model-report p20 report discrepancy test bench clean help
 
-all: install raw extract metrics transmissibility ratings statistics model-report report
+all: install raw extract metrics transmissibility ratings statistics model-report discrepancy report
 	@echo "done: tables in $(OUT)/, reports in $(REPORTS)/"
 
 help:
-	@echo "make all | make test | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics model-report)"
+	@echo "make all | make test | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics model-report discrepancy report)"
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -73,14 +73,14 @@ p20: raw
 		done; \
 	fi
 
-report: statistics transmissibility model-report p20
+report: statistics transmissibility model-report discrepancy p20
 	$(PY) -m pipeline report $(STAGE_ARGS) --reports $(REPORTS) \
 		$$([ -f $(P20)/processed/ratings.parquet ] && echo --p20-ratings $(P20)/processed/ratings.parquet)
 
-# Where the 10-DOF model and the measured characterisation disagree, and which missing effect explains it
-# (work in progress: see reports/discrepancy/effects.json).
+# Where the 10-DOF model and the measured characterisation disagree, and which missing effects explain it
+# (reports/discrepancy/effects.json; skipped when the table, settings and code have not changed).
 discrepancy: transmissibility
-	$(PY) -m pipeline discrepancy --measured $(OUT)/transmissibility.parquet --occupant ballast:51 \
+	$(PY) -m pipeline discrepancy --raw $(RAW) --measured $(OUT)/transmissibility.parquet \
 		--out $(REPORTS)/discrepancy
 
 test: install

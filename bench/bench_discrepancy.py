@@ -9,6 +9,8 @@ Data: the characterisation protocol (4 modes: heave, pitch, roll, pitch-roll;
 tyre damping) and 3 % log-magnitude noise (coherence column consistent with
 it).  Prints the time of a full run (fit, held-out checks, parametric
 bootstrap with the given number of replicates), the verdict and the gap.
+Then the same on the default simulated study's characterisation
+(``data/processed/transmissibility.parquet``, when ``make all`` has run).
 ``--suite`` also runs a small hidden-effect suite and prints its confusion
 matrix.
 """
@@ -50,7 +52,7 @@ def main(argv=None) -> int:
     freqs = np.round(np.arange(0.25, 20.001, 0.25), 3)
     sk = E.design(freqs, (80.0,), PATHS)
     hidden = [(E.get_effect("powertrain_mode", ctx), (150.0, 12.2, 0.12, 1.05)),
-              (E.get_effect("seat_cushion_mode", ctx), (14.0, 0.9, 1.0)),
+              (E.get_effect("seat_cushion_mode", ctx), (14.0, 0.9, 1.0, 0.6, 0.9)),
               (E.get_effect("tyre_damping", ctx), (500.0,))]
     tab = E.synthesise(ctx, hidden, sk, sigma=0.03, seed=7)
     print(f"bench_discrepancy: {len(tab)} points ({len(PATHS)} modes x {freqs.size} frequencies x paths), "
@@ -61,6 +63,18 @@ def main(argv=None) -> int:
     dt = time.perf_counter() - t0
     print(verdict_text(res))
     print(f"full run: {dt:.1f} s (bootstrap {a.bootstrap} replicates)")
+    study = Path(__file__).resolve().parents[1] / "data" / "processed" / "transmissibility.parquet"
+    if study.exists():   # the default simulated study's characterisation (make all)
+        import pandas as pd
+
+        from pipeline.discrepancy.gap import normalise
+
+        d = normalise(pd.read_parquet(study), characterisation_only=True)
+        t0 = time.perf_counter()
+        res = run(d, "ballast:51", Settings(n_bootstrap=a.bootstrap, seed=0), normalised=True)
+        print(f"\n{study} ({len(d)} characterisation points):")
+        print(verdict_text(res))
+        print(f"full run on the study: {time.perf_counter() - t0:.1f} s (bootstrap {a.bootstrap} replicates)")
     if a.suite:
         cases = E.hidden_effect_cases(n_per_effect=a.per_effect, n_null=a.nulls, n_negative=a.negatives, seed=11)
         t0 = time.perf_counter()

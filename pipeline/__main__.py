@@ -25,7 +25,7 @@ from pipeline.stages import extract, metrics, ratings, report, statistics, trans
 from pipeline.stages.common import REJECTED, summary
 
 ETL_STAGES = ("extract", "metrics", "transmissibility", "ratings")
-ALL_STAGES = ETL_STAGES + ("statistics", "model-report", "report")
+ALL_STAGES = ETL_STAGES + ("statistics", "model-report", "discrepancy", "report")
 
 
 def _common(p: argparse.ArgumentParser, *, raw=True) -> None:
@@ -115,6 +115,11 @@ def run_stages(args: argparse.Namespace) -> int:
 
             paths = write_report(args.reports)
             summary("model-report", tables_written=" ".join(p.name for p in paths))
+        elif stage == "discrepancy":
+            from pipeline.stages import discrepancy as discrepancy_stage
+
+            discrepancy_stage.run_configured(args.out / discrepancy_stage.INPUT,
+                                             args.reports / discrepancy_stage.FOLDER, cfg, force=args.force)
         elif stage == "report":
             report.run(args.raw, args.out, args.reports, cfg, force=args.force, p20_ratings=args.p20_ratings)
     rejected = pd.read_parquet(args.out / REJECTED) if (args.out / REJECTED).exists() else pd.DataFrame()

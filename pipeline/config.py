@@ -24,6 +24,12 @@ allowed set is an error naming the key. Example ``study.toml``::
     contour_reference_hz = 4.0     # contours and 1/|W(f)| normalised at the measured frequency nearest this
     sensitive_accel_ms2 = 0.4      # most sensitive frequency: highest mean rating at this seat RMS
     min_participants = 3           # fewer participants: the mixed model is not fitted (said so)
+
+    [discrepancy]
+    enabled = true                 # `all` runs the model-measurement workflow on the characterisation
+    occupant = "ballast:51"        # human | ballast:<kg> | none
+    bootstrap = 19                 # parametric-bootstrap replicates of the significance threshold
+    max_effects = 3
 """
 
 from __future__ import annotations
@@ -66,6 +72,12 @@ _SCHEMA: dict[str, dict[str, tuple[type | tuple[type, ...], Any, tuple | None]]]
         "contour_reference_hz": ((int, float), 4.0, None),
         "sensitive_accel_ms2": ((int, float), 0.4, None),
         "min_participants": (int, 3, None),
+    },
+    "discrepancy": {
+        "enabled": (bool, True, None),
+        "occupant": (str, "ballast:51", None),
+        "bootstrap": (int, 19, None),
+        "max_effects": (int, 3, None),
     },
 }
 
@@ -110,10 +122,20 @@ class Statistics:
 
 
 @dataclass(frozen=True)
+class Discrepancy:
+    """``[discrepancy]``: the model-measurement workflow on the characterisation (``pipeline.discrepancy``)."""
+    enabled: bool = True          # false: `all` skips it (e.g. a rig study of something that is not the 10-DOF car)
+    occupant: str = "ballast:51"  # the characterisation's occupant: human | ballast:<kg> | none
+    bootstrap: int = 19           # parametric-bootstrap replicates of the significance threshold
+    max_effects: int = 3          # at most this many effects, added greedily
+
+
+@dataclass(frozen=True)
 class StudyConfig:
     design: Design = field(default_factory=Design)
     metrics: Metrics = field(default_factory=Metrics)
     statistics: Statistics = field(default_factory=Statistics)
+    discrepancy: Discrepancy = field(default_factory=Discrepancy)
     source: str | None = None
 
     def with_weightings(self, weightings: tuple[str, ...]) -> "StudyConfig":
@@ -125,6 +147,7 @@ class StudyConfig:
             "design": vars(self.design).copy(),
             "metrics": {k: (dict(v) if isinstance(v, dict) else v) for k, v in vars(self.metrics).items()},
             "statistics": {k: (list(v) if isinstance(v, tuple) else v) for k, v in vars(self.statistics).items()},
+            "discrepancy": vars(self.discrepancy).copy(),
         }
 
 
@@ -196,6 +219,9 @@ def from_dict(data: dict, source: str = "study.toml") -> StudyConfig:
                 if not isinstance(value, dict):
                     raise InputError(source, where, "expected a table of channel = [weightings]")
                 value = {ch: _weighting_list(source, f"{where}.{ch}", v, allowed) for ch, v in value.items()}
+            elif typ is bool:
+                if not isinstance(value, bool):
+                    raise InputError(source, where, f"expected true or false, got {value!r}")
             else:
                 if isinstance(value, bool) or not isinstance(value, typ):
                     raise InputError(source, where, f"expected {getattr(typ, '__name__', 'a number')}, got {value!r}")
@@ -214,8 +240,21 @@ def from_dict(data: dict, source: str = "study.toml") -> StudyConfig:
         raise InputError(source, "statistics.min_participants", "must be at least 2")
     if any(not 0.5 <= r <= 5.5 for r in statistics.contour_ratings):
         raise InputError(source, "statistics.contour_ratings", "ratings must lie on the 0.5-5.5 scale")
+    disc = Discrepancy(**sections.get("discrepancy", {}))
+    occ = disc.occupant
+    if not (occ in ("human", "none") or occ.startswith("ballast:") and _positive_number(occ[8:])):
+        raise InputError(source, "discrepancy.occupant", f"{occ!r}: expected human, none or ballast:<kg>")
+    if disc.bootstrap < 0 or disc.max_effects < 1:
+        raise InputError(source, "discrepancy", "bootstrap must be >= 0 and max_effects >= 1")
     return StudyConfig(design=Design(**sections.get("design", {})), metrics=metrics, statistics=statistics,
-                       source=source)
+                       discrepancy=disc, source=source)
+
+
+def _positive_number(text: str) -> bool:
+    try:
+        return float(text) > 0
+    except ValueError:
+        return False
 
 
 def load(raw_dir: str | Path) -> StudyConfig:

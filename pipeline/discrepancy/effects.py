@@ -8,13 +8,19 @@ fingerprint it can produce (:mod:`.fingerprints`).
 
 Candidates (``candidate_library``):
 
-- ``seat_cushion_mode``: a seat-frame mass ``m_seat`` (kg, 0..40, absent 0) on
-  mounts between the floor and the cushion; the occupant's (ballast's)
-  connection to the floor now ends on the frame.  Mount stiffness
-  ``k_m = k5 / r`` with the compliance ratio ``r`` (0..3, absent 0: rigid
-  mounts); mount damping ``c_m = d * c5 k_m / k5`` (same time constant as the
-  cushion times ``d``, 0.2..5).  Fingerprint: a resonance of the
-  seat-referenced paths (seat/floor, seat/pad), not of floor/pad.
+- ``seat_cushion_mode``: a seat frame of mass ``m_seat`` (kg, 0..40, absent 0)
+  with pitch and roll radii of gyration ``rho_pitch``, ``rho_roll`` (m,
+  0.05..1.2; effective values: frame plus the occupant's rotary inertia about
+  the seat, the occupant or ballast being a point mass) on four mounts at
+  (+-SEAT_MOUNT_HALF_X, +-SEAT_MOUNT_HALF_Y) m about the seat reference point,
+  between the floor and the cushion; the occupant's (ballast's) connection to
+  the floor now ends on the frame.  Total mount stiffness ``k_m = k5 / r``
+  with the compliance ratio ``r`` (0..3, absent 0: rigid mounts); total mount
+  damping ``c_m = d * c5 k_m / k5`` (same time constant as the cushion times
+  ``d``, 0.2..5).  The frame's pitch and roll are the model's ``seat_pitch``
+  and ``seat_roll`` (the cushion triangle's angles); without the frame those
+  paths read the floor's angles.  Fingerprint: a resonance of the
+  seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
 - ``powertrain_mode``: a mass ``m_pt`` (kg, 0..300, absent 0) on vertical
   mounts at ``x_pt`` (m, 0.2..1.6, y = 0) of the body, mount frequency
   ``f_pt`` (Hz, 5..20) and damping ratio ``zeta_pt`` (0.02..0.5):
@@ -26,9 +32,11 @@ Candidates (``candidate_library``):
   frequency and input amplitude by harmonic balance,
   ``c_eq = 4 F_c / (pi omega X_rel)`` added to the strut damper, with X_rel the
   strut's relative displacement amplitude, iterated to a fixed point
-  (geometric relaxation, ``FRICTION_ITERATIONS`` steps, capped at
-  ``FRICTION_CAP`` N s/m).  Amplitude dependent: the fingerprint of a change
-  between input amplitudes.
+  (Newton's method, at most ``FRICTION_ITERATIONS`` steps), capped at
+  ``c_stick`` (N s/m, 1e3..2e5, log; start 2e4): when a strut sticks, what
+  still moves and dissipates is the strut's rubber mounting, so the
+  equivalent damping of a sticking strut is that of its mounts, not infinite.
+  Amplitude dependent: the fingerprint of a change between input amplitudes.
 - ``top_mount_stiffness``: a series stiffness ``k_tm = c / tau`` between the
   damper and the body (``tau`` s, 0..0.03, absent 0: rigid mount), exactly
   eliminated in the frequency domain: the damper branch has the impedance
@@ -52,13 +60,13 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 
-from pipeline.dynamics import Body, Connection, Junction, ModelSpec, Point, assemble, build_model
+from pipeline.dynamics import Angle, Body, Connection, Junction, ModelSpec, Point, assemble, build_model
 from pipeline.dynamics.assembly import _gradients, pad_kinematics
 from pipeline.dynamics.models import CORNER_PATTERNS
 
 CORNERS = ("FL", "FR", "RL", "RR")
 FRICTION_ITERATIONS = 30
-FRICTION_CAP = 20000.0  # N s/m: a sticking strut is held by the top mount, not a rigid link
+FRICTION_CAP = 20000.0  # N s/m: default c_stick (a sticking strut is held by its mounts, not a rigid link)
 DEFAULT_VELOCITY_MM_S = 80.0  # characterisation protocol: 80 mm/s peak pad velocity
 
 
@@ -128,8 +136,12 @@ def _is_floor(pt: Point, ctx: Context) -> bool:
             and abs(pt.x - ctx.seat_point[0]) < 1e-9 and abs(pt.y - ctx.seat_point[1]) < 1e-9)
 
 
+SEAT_MOUNT_HALF_X = 0.20  # m: seat rails ~0.4 m apart, fore-aft and across (a typical car seat)
+SEAT_MOUNT_HALF_Y = 0.20
+
+
 def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-    m_s, r, d = v
+    m_s, r, d, rho_p, rho_r = v
     if m_s <= 0 and r <= 0:
         return spec
     sx, sy = ctx.seat_point
@@ -144,16 +156,27 @@ def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
         elif _is_floor(c.b, ctx) and c.a.body in occupant_bodies:
             c = replace(c, b=frame)
         cons.append(c)
-    cons.append(Connection("seat_mounts", Point("body", sx, sy), frame, k_m, c_m))
     outs = dict(spec.outputs)
+    rotates = m_s >= 0.01  # a massless frame (no inertia allowed) only translates: it turns with the floor
+    if rotates:
+        hx, hy = SEAT_MOUNT_HALF_X, SEAT_MOUNT_HALF_Y
+        for i, (dx, dy) in enumerate(((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))):
+            cons.append(Connection(f"seat_mount_{i + 1}", Point("body", sx + dx, sy + dy),
+                                   Point("seat_frame", sx + dx, sy + dy), k_m / 4, c_m / 4))
+        body = Body("seat_frame", m_s, m_s * rho_p ** 2, m_s * rho_r ** 2, x=sx, y=sy,
+                    labels={"z": "seat frame", "theta": "seat frame pitch", "phi": "seat frame roll"})
+        outs["seat_pitch"] = Angle("seat_frame", "theta")
+        outs["seat_roll"] = Angle("seat_frame", "phi")
+    else:
+        cons.append(Connection("seat_mounts", Point("body", sx, sy), frame, k_m, c_m))
+        body = Body("seat_frame", 0.0, x=sx, y=sy, labels={"z": "seat frame"})
     seat = outs.get("seat")
     if isinstance(seat, Junction) and _is_floor(seat.b, ctx):
         outs["seat"] = replace(seat, b=frame)
     elif isinstance(seat, Point) and _is_floor(seat, ctx):
         outs["seat"] = frame
     outs["seat_frame"] = frame
-    bodies = list(spec.bodies) + [Body("seat_frame", max(m_s, 0.0), x=sx, y=sy, labels={"z": "seat frame"})]
-    return replace(spec, bodies=bodies, connections=cons, outputs=outs)
+    return replace(spec, bodies=list(spec.bodies) + [body], connections=cons, outputs=outs)
 
 
 def _powertrain(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
@@ -231,13 +254,101 @@ def parameter_available(name: str, spec: ModelSpec) -> bool:
     return any(getattr(c, attr) > 0 for c in spec.connections if c.name in targets)
 
 
+# The baseline's uncertain parameters (issue 6, step 4: every candidate is refitted with them):
+# tyre stiffness (the printed 433/410 kN/m are stiff for radial tyres), strut damping (the thesis:
+# "the damping values may not be accurate enough") and the seat (cushion or buttocks) stiffness and
+# damping.  Front-rear pairs are a common scale and a front/rear balance (front x s b, rear x s / b),
+# so that "all dampers 40 % stronger" is one parameter.  name -> (targets, attribute, bounds); pairs:
+# name -> (front targets, rear targets, attribute, scale bounds, balance bounds).
+UNCERTAIN_PAIRS = {
+    "tyre_stiffness": (("tyre_FL", "tyre_FR"), ("tyre_RL", "tyre_RR"), "k", (0.4, 2.5), (2 / 3, 1.5)),
+    "damping": (("suspension_FL", "suspension_FR"), ("suspension_RL", "suspension_RR"), "c", (1 / 3, 3.0),
+                (0.5, 2.0)),
+}
+UNCERTAIN_SEAT = {   # the first of each list the baseline has
+    "stiffness": ("cushion_stiffness", "lower_torso_stiffness"),
+    "damping": ("cushion_damping", "lower_torso_damping"),
+}
+CALIBRATION = "calibration"
+
+
+def uncertain_names(ctx: Context) -> tuple[str, ...]:
+    """The calibration's parameter names for this baseline: ``parameter:<name>`` when reported."""
+    names = []
+    for pair in UNCERTAIN_PAIRS:
+        names += [pair, f"{pair}_front_rear"]
+    for options in UNCERTAIN_SEAT.values():
+        names += [n for n in options if parameter_available(n, ctx.spec)][:1]
+    return tuple(names)
+
+
+def covered_by_calibration(name: str) -> bool:
+    """Is ``parameter:<name>`` one of the calibration's parameters (or a front/rear part of one)?"""
+    pairs = {p for p in UNCERTAIN_PAIRS} | {f"{e}_{p}" for p in UNCERTAIN_PAIRS for e in ("front", "rear")}
+    return name in pairs or any(name in opts for opts in UNCERTAIN_SEAT.values())
+
+
+def _calibrate(names: Sequence[str]):
+    def apply(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+        scale: dict[tuple[str, str], float] = {}
+        vals = dict(zip(names, v))
+        for pair, (front, rear, attr, _, _) in UNCERTAIN_PAIRS.items():
+            s_, b = vals.get(pair, 1.0), vals.get(f"{pair}_front_rear", 1.0)
+            for t in front:
+                scale[(t, attr)] = s_ * b
+            for t in rear:
+                scale[(t, attr)] = s_ / b
+        for n in names:
+            if n in PARAMETERS and n not in UNCERTAIN_PAIRS:
+                _, targets, attr = PARAMETERS[n]
+                for t in targets:
+                    scale[(t, attr)] = vals[n]
+        cons = []
+        for c in spec.connections:
+            for attr in ("k", "c"):
+                f = scale.get((c.name, attr), 1.0)
+                if f != 1.0:
+                    c = replace(c, **{attr: getattr(c, attr) * f})
+            cons.append(c)
+        return replace(spec, connections=cons)
+
+    return apply
+
+
+def calibration_effect(ctx: Context, fixed: Sequence[str] = ()) -> Effect:
+    """The baseline's uncertain parameters as one always-refitted effect (absent = nominal).
+
+    ``fixed``: names held at nominal (the likelihood-ratio test of one parameter).
+    Not a candidate: it is in every fit (:mod:`.select`); a parameter whose
+    interval excludes nominal and whose fixing at nominal costs more than the
+    significance threshold is reported as ``parameter:<name>``.
+    """
+    names = [n for n in uncertain_names(ctx) if n not in set(fixed)]
+    bounds = []
+    for n in names:
+        if n in UNCERTAIN_PAIRS:
+            bounds.append(UNCERTAIN_PAIRS[n][3])
+        elif n.endswith("_front_rear"):
+            bounds.append(UNCERTAIN_PAIRS[n[:-len("_front_rear")]][4])
+        else:
+            bounds.append(PARAMETER_BOUNDS[PARAMETERS[n][2]])
+    k = len(names)
+    start_tyre = tuple(0.5 if n == "tyre_stiffness" else 1.0 for n in names)
+    return Effect(CALIBRATION, tuple(names), tuple(bounds), (1.0,) * k, ("x nominal",) * k, tuple(range(k)),
+                  (True,) * k, starts=(start_tyre,), fingerprint={"scope": "any", "kinds": set(), "band": (0, 1e9)},
+                  description="the baseline's uncertain parameters (tyre stiffness, strut damping, seat), refitted",
+                  apply=_calibrate(tuple(names)))
+
+
 def candidate_library(ctx: Context) -> list[Effect]:
     """All candidate effects applicable to the baseline model of ``ctx``."""
     lib = [
-        Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale"),
-               ((0.0, 40.0), (0.0, 3.0), (0.2, 5.0)), (0.0, 0.0, 1.0), ("kg", "k5/k_mount", "x c5 k_m/k5"),
-               (0,), (False, False, True),
-               starts=((12.0, 0.5, 1.0), (12.0, 1.5, 1.0), (25.0, 1.0, 1.0), (6.0, 0.3, 2.0)),
+        Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "rho_pitch", "rho_roll"),
+               ((0.0, 40.0), (0.0, 3.0), (0.2, 5.0), (0.05, 1.2), (0.05, 1.2)), (0.0, 0.0, 1.0, 0.3, 0.3),
+               ("kg", "k5/k_mount", "x c5 k_m/k5", "m", "m"),
+               (0,), (False, False, True, True, True),
+               starts=((12.0, 0.5, 1.0, 0.3, 0.3), (12.0, 1.5, 1.0, 0.3, 0.3), (25.0, 1.0, 1.0, 0.3, 0.3),
+                       (6.0, 0.3, 2.0, 0.3, 0.3), (15.0, 0.4, 3.0, 0.6, 0.9)),
                fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
                description="seat-frame mass on its own mounts between floor and cushion",
@@ -255,13 +366,14 @@ def candidate_library(ctx: Context) -> list[Effect]:
                fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (8.0, 25.0)},
                description="viscous damping parallel to each tyre (hub-mode height)",
                apply=_tyre_damping),
-        Effect("suspension_friction", ("F_front", "F_rear"), ((0.0, 400.0), (0.0, 400.0)), (0.0, 0.0),
-               ("N", "N"), (0, 1), (False, False),
-               starts=((100.0, 100.0), (200.0, 50.0)),
+        Effect("suspension_friction", ("F_front", "F_rear", "c_stick"), ((0.0, 400.0), (0.0, 400.0), (1e3, 2e5)),
+               (0.0, 0.0, FRICTION_CAP), ("N", "N", "N s/m"), (0, 1), (False, False, True),
+               starts=((100.0, 100.0, FRICTION_CAP), (200.0, 50.0, FRICTION_CAP), (100.0, 100.0, 5000.0)),
                fingerprint={"scope": "body", "kinds": {"amplitude_dependence", "shifted_resonance", "level"},
                             "band": (0.0, 25.0)},
                description="Coulomb friction in the struts (harmonic-balance equivalent damping per amplitude)",
-               strut=lambda v, ctx: {"friction": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]}}),
+               strut=lambda v, ctx: {"friction": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]},
+                                     "c_stick": v[2] if len(v) > 2 else FRICTION_CAP}),
         Effect("top_mount_stiffness", ("tau",), ((0.0, 0.03),), (0.0,), ("s (= c/k_tm)",), (0,), (False,),
                starts=((0.005,), (0.012,), (0.022,)),
                fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (3.0, 25.0)},
@@ -269,7 +381,7 @@ def candidate_library(ctx: Context) -> list[Effect]:
                strut=lambda v, ctx: {"tau": v[0]}),
     ]
     for name in PARAMETERS:
-        if not parameter_available(name, ctx.spec):
+        if not parameter_available(name, ctx.spec) or covered_by_calibration(name):
             continue
         scope = "seat" if name in SEAT_PARAMETERS else "body"
         lib.append(Effect(f"parameter:{name}", ("scale",), (PARAMETER_BOUNDS[PARAMETERS[name][2]],), (1.0,),
@@ -298,13 +410,14 @@ class Realised:
     strut_c: dict            # corner -> damper c of the strut (N s/m)
     tau: float = 0.0
     friction: dict = field(default_factory=dict)
+    c_stick: float = FRICTION_CAP   # N s/m, the cap of the friction's equivalent damping
 
 
 def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Realised:
     """Apply the (effect, values) steps to the baseline spec (parameter scales first) and assemble."""
     spec = ctx.spec
     ordered = sorted(steps, key=lambda s: 0 if s[0].name.startswith("parameter:") else 1)
-    tau, friction = 0.0, {}
+    tau, friction, c_stick = 0.0, {}, FRICTION_CAP
     for eff, vals in ordered:
         if eff.apply is not None:
             spec = eff.apply(spec, tuple(vals), ctx)
@@ -313,6 +426,7 @@ def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Re
             tau += st.get("tau", 0.0)
             for c, F in st.get("friction", {}).items():
                 friction[c] = friction.get(c, 0.0) + F
+            c_stick = st.get("c_stick", c_stick)
     asm = assemble(spec)
     bodies = {b.name: b for b in spec.bodies}
     index = {d: i for i, d in enumerate(asm.dofs)}
@@ -323,7 +437,7 @@ def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Re
             ga, _ = _gradients(con.a, bodies, index, spec.inputs, asm.n, con.name)
             gb, _ = _gradients(con.b, bodies, index, spec.inputs, asm.n, con.name)
             g[c], cs[c] = gb - ga, con.c
-    return Realised(asm, g, cs, tau, {k: v for k, v in friction.items() if v > 0})
+    return Realised(asm, g, cs, tau, {k: v for k, v in friction.items() if v > 0}, c_stick)
 
 
 # --------------------------------------------------------------------------- prediction
@@ -336,7 +450,7 @@ class Group:
     amp: str
     f: np.ndarray                # unique frequencies (Hz)
     amplitude_m: np.ndarray      # pad corner displacement amplitude per frequency (m)
-    rows: list                   # (row indices, frequency indices, output, reference)
+    rows: list                   # (row indices, frequency indices, path)
 
 
 def resolve_path(path: str, mode: str, outputs) -> tuple[str, str]:
@@ -374,9 +488,9 @@ def make_groups(data, outputs) -> list[Group]:
         np.maximum.at(amp_mm, inv, sub["input_amplitude_mm"].to_numpy(float))
         rows = []
         for path, ps in sub.groupby("path", sort=True):
-            out, ref = resolve_path(path, mode, outputs)
+            resolve_path(path, mode, outputs)   # fail early on a path the model cannot read
             pos = np.searchsorted(f, ps["frequency_hz"].to_numpy(float))
-            rows.append((ps.index.to_numpy(), pos, out, ref))
+            rows.append((ps.index.to_numpy(), pos, str(path)))
         # input_amplitude_mm is the mean actuator amplitude (ETL); the pattern's corner amplitude is
         # that over the mean |pattern| (1 for heave/pitch/roll, 1/2 for pitch-roll: two pads still)
         pat = CORNER_PATTERNS.get(str(mode), {"x": 1})
@@ -417,17 +531,23 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6):
     Fc = np.array([rm.friction.get(c, 0.0) for c in corners])
     w = np.abs(s)
     amp = grp.amplitude_m
-    cap = math.log(FRICTION_CAP)
+    cap = math.log(rm.c_stick)
 
     def target(X):  # log of the harmonic-balance damping for the current response
         xrel = np.abs(X @ G.T) * amp[:, None]
         return np.clip(np.log(4 * np.maximum(Fc[None], 1e-9) / (np.pi * w[:, None] * np.maximum(xrel, 1e-12))),
                        -14.0, cap)
 
+    # warm start from the last fixed point of this group (the fit's evaluations differ by small steps,
+    # so Newton needs one or two iterations instead of five or six); the answer is the same to tol
+    key = (grp.mode, grp.amp, grp.f.tobytes(), tuple(corners))
+    l = target(X)
+    last = _FRICTION_START.get(key)
+    if last is not None and last.shape == l.shape:
+        l = last
     # fixed point l = L(l) in l = ln c_eq (per frequency and strut) by Newton's method: with
     # Af X = rhs, dX/dl_j = -Af^-1 g_j (s c_j g_j . X), so dL_i/dl_j = -Re(conj(x_i) dx_i/dl_j)/|x_i|^2,
     # x_i = g_i . X, from one extra solve with the strut gradients as right-hand sides
-    l = target(X)
     nj = len(corners)
     eye = np.eye(nj)[None]
     for _ in range(FRICTION_ITERATIONS):
@@ -447,7 +567,18 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6):
         dL = dL * free[:, :, None]
         step = np.linalg.solve(eye - dL, g[..., None])[..., 0]
         l = np.minimum(l + np.clip(step, -2.0, 2.0), cap)
+    if len(_FRICTION_START) > 256:
+        _FRICTION_START.clear()
+    _FRICTION_START[key] = l
     return X, s, u
+
+
+_FRICTION_START: dict = {}   # (mode, amplitude group, frequencies, struts) -> last ln c_eq (warm start)
+
+
+def reset_friction_starts() -> None:
+    """Forget the friction solver's warm starts (results then depend on this run's calls only)."""
+    _FRICTION_START.clear()
 
 
 def _linear_solves(rm: Realised, groups: Sequence[Group]) -> dict:
@@ -485,17 +616,18 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int) -> np.ndarray:
                     cache[name] = asm.outputs[name].evaluate(s, X, u)
             return cache[name]
 
-        for idx, pos, o, r in grp.rows:
+        for idx, pos, path in grp.rows:
+            o, r = resolve_path(path, grp.mode, asm.outputs)   # an effect may add outputs (seat_pitch)
             out[idx] = (ev(o) / ev(r))[pos]
     return out
 
 
 # --------------------------------------------------------------------------- synthetic "measured" tables
 
-DEFAULT_PATHS = {
+DEFAULT_PATHS = {   # the ETL's characterisation paths (pipeline.stages.transmissibility), per mode
     "heave": ("floor/pad", "seat/pad", "seat/floor"),
-    "pitch": ("floor_pitch/pad_pitch", "floor/pad_pitch", "seat/floor"),
-    "roll": ("floor_roll/pad_roll", "floor/pad_roll", "seat/floor"),
+    "pitch": ("floor_pitch/pad_pitch", "floor/pad_pitch", "seat/floor_pitch", "seat_pitch/floor_pitch"),
+    "roll": ("floor_roll/pad_roll", "floor/pad_roll", "seat/floor_roll", "seat_roll/floor_roll"),
 }
 
 
@@ -621,7 +753,9 @@ def time_domain_friction(ctx: Context, steps, skeleton, friction: Mapping[str, f
         sl = slice(offs[gi], offs[gi + 1])
         u_pat = pats[offs[gi]]
         kin = pad_kinematics(asm.spec.geometry or {}, dict(zip(asm.inputs, u_pat.astype(complex))))
-        for idx, pos, o, r in grp.rows:
+        for idx, pos, path in grp.rows:
+            o, r = resolve_path(path, grp.mode, asm.outputs)
+
             def amp(name):
                 if name.startswith("pad_"):
                     return SU[sl] * kin[name[4:]]
@@ -653,7 +787,7 @@ SUITE_VELOCITIES = (40.0, 120.0)
 def _draw(name: str, rng) -> tuple:
     u = rng.uniform
     if name == "seat_cushion_mode":
-        return (u(8, 25), u(0.3, 1.5), math.exp(u(math.log(0.5), math.log(2.0))))
+        return (u(8, 25), u(0.3, 1.5), math.exp(u(math.log(0.5), math.log(2.0))), u(0.2, 0.7), u(0.2, 0.9))
     if name == "powertrain_mode":
         return (u(60, 200), u(8, 16), u(0.05, 0.2), u(0.6, 1.3))
     if name == "tyre_damping":
@@ -717,5 +851,14 @@ def case_table(case: dict, occupant: str = "ballast:51"):
             sel = (tab["path"] == "seat/pad") & (tab["mode"] == "heave")
             tab.loc[sel, "magnitude"] *= np.exp(h)
         return tab
-    steps = [] if name == "none" else [(get_effect(name, ctx), v)]
+    steps = [] if name == "none" else [truth_step(name, v, ctx)]
     return synthesise(ctx, steps, sk, sigma=case["sigma"], seed=case["seed"])
+
+
+def truth_step(name: str, values, ctx: Context) -> tuple[Effect, tuple]:
+    """(effect, values) that puts ``name`` into a truth car: a candidate, or one calibration parameter."""
+    pname = name.split(":", 1)[1] if name.startswith("parameter:") else None
+    if pname is not None and pname in uncertain_names(ctx):
+        cal = calibration_effect(ctx)
+        return cal, tuple(float(values[0]) if n == pname else 1.0 for n in cal.params)
+    return get_effect(name, ctx), tuple(values)

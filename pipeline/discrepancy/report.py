@@ -64,16 +64,39 @@ def residual_table(result: dict) -> pd.DataFrame:
     return t
 
 
+def gap_figure(result: dict, out_png) -> Path:
+    """The gap per path (RMS ln-residual) of the baseline, the calibrated baseline and the final model."""
+    from pipeline.report.figures import _plt, save
+
+    plt = _plt()
+    bars = [("baseline (nominal)", result["baseline_gap"])]
+    if result.get("calibration"):
+        bars.append(("baseline, uncertain parameters refitted", result["calibration"]["gap_after"]))
+    bars += [(f"+ {s['effect']}", s["gap_after"]) for s in result["steps"]]
+    paths = sorted(result["baseline_gap"]["by_path"])
+    fig, ax = plt.subplots(figsize=(9, 4.2))
+    w = 0.8 / len(bars)
+    x = np.arange(len(paths))
+    for i, (label, g) in enumerate(bars):
+        ax.bar(x + i * w, [g["by_path"].get(p, np.nan) for p in paths], w, label=f"{label}: {g['gap']:.3f}")
+    ax.axhline(result["noise"]["level"], color="k", ls="--", lw=1, label=f"noise {result['noise']['level']:.4f}")
+    ax.set_yscale("log")
+    ax.set_xticks(x + 0.4 - w / 2, paths, rotation=40, ha="right", fontsize=7)
+    ax.set_ylabel("gap: RMS ln(|H_meas| / |H_model|)")
+    ax.set_title(f"discrepancy workflow: {result['verdict'][:90]}", fontsize=8)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    return save(fig, out_png, dpi=90)
+
+
 def figures(result: dict, out_dir: Path, table: pd.DataFrame | None = None) -> list[str]:
-    import matplotlib
+    """``figures/gap_by_path.png`` and one figure per (mode, path): measured, baseline, final, residuals."""
+    from pipeline.report.figures import _plt, save
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
+    plt = _plt()
     t = residual_table(result) if table is None else table
     fig_dir = Path(out_dir) / "figures"
-    fig_dir.mkdir(parents=True, exist_ok=True)
-    written = []
+    written = [str(gap_figure(result, fig_dir / "gap_by_path.png"))]
     for (mode, path), s in t.groupby(["mode", "path"]):
         fig, (ax, axr) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
         for i, (amp, a) in enumerate(s.groupby("amp")):
@@ -92,33 +115,41 @@ def figures(result: dict, out_dir: Path, table: pd.DataFrame | None = None) -> l
         axr.set_ylabel("ln(meas/model)")
         axr.set_xlabel("frequency (Hz)")
         fig.tight_layout()
-        name = f"{mode}_{path.replace('/', '_re_')}.png"
-        fig.savefig(fig_dir / name, dpi=90)
-        plt.close(fig)
-        written.append(str(fig_dir / name))
+        written.append(str(save(fig, fig_dir / f"{mode}_{path.replace('/', '_re_')}.png", dpi=90)))
     return written
 
 
-def write(result: dict, out_dir, *, with_figures: bool = True) -> dict:
+def write(result: dict, out_dir, *, with_figures: bool = True, stage: str = "discrepancy", sources=(),
+          parameters=None, key: str | None = None) -> dict:
+    """Write effects.json, the residual tables and the figures; every file atomically.
+
+    ``sources`` (path, sha256) and ``parameters`` go into the provenance of
+    residuals.parquet and of effects.json (``provenance``), with ``key`` (a
+    cache key, :func:`pipeline.tables.cache_key`) when the caller has one.
+    """
+    from pipeline.tables import atomic_write_bytes, provenance, write_table
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    params = dict(parameters or {}, occupant=result.get("occupant"))
+    prov = provenance(stage, "discrepancy_residuals", list(sources), params)
+    if key is not None:
+        prov["cache_key"] = key
     t = residual_table(result)
-    t.to_csv(out / "residuals.csv", index=False)
-    try:
-        t.to_parquet(out / "residuals.parquet", index=False)
-    except Exception:  # pyarrow missing: the CSV is enough
-        pass
+    atomic_write_bytes(out / "residuals.csv", t.to_csv(index=False).encode())
+    write_table(t, out / "residuals.parquet", prov)
     prob = result["_problem"]
     cb = fpmod.cells(prob.d, t["residual_baseline"].to_numpy(), prob.sigma).assign(model="baseline")
     cf = fpmod.cells(prob.d, t["residual_final"].to_numpy(), prob.sigma).assign(model="final")
-    pd.concat([cb, cf]).to_csv(out / "cells.csv", index=False)
+    atomic_write_bytes(out / "cells.csv", pd.concat([cb, cf]).to_csv(index=False).encode())
     doc = to_json(result)
     files = ["effects.json", "residuals.csv", "residuals.parquet", "cells.csv"]
     if with_figures:
         figs = figures(result, out, t)
         files += [str(Path(f).relative_to(out)) for f in figs]
     doc["files"] = files
-    (out / "effects.json").write_text(json.dumps(doc, indent=2))
+    doc["provenance"] = _clean(dict(prov, table="effects"))
+    atomic_write_bytes(out / "effects.json", json.dumps(doc, indent=2).encode())
     return doc
 
 
@@ -128,11 +159,19 @@ def verdict_text(result: dict) -> str:
              f"  noise ({result['noise']['method']}): {result['noise']['level']:.4f} (ln units)",
              f"  gap baseline {bg['gap']:.4f} ({bg['ratio']:.2f} x noise) -> final {fg['gap']:.4f} "
              f"({fg['ratio']:.2f} x noise)"]
+    cal = result.get("calibration")
+    if cal:
+        lines.append(f"  calibration (the baseline's uncertain parameters refitted): gap {cal['gap_before']['gap']:.4f}"
+                     f" -> {cal['gap_after']['gap']:.4f}")
     for i, s in enumerate(result["steps"], 1):
         ps = ", ".join(f"{p['name']} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {p['unit']}"
                        for p in s["parameters"])
         lines.append(f"  step {i}: {s['effect']} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
                      f"{s['gap_after']['gap']:.4f}")
+    if cal and cal.get("parameters"):
+        lines.append("  final values of the uncertain parameters (x nominal; * = off nominal, significant): " +
+                     ", ".join(f"{p['name']} {p['value']:.3g} [{p['low']:.3g}, {p['high']:.3g}]"
+                               f"{'*' if p['significant'] else ''}" for p in cal["parameters"]))
     lines.append(f"  {len(result['rejected'])} candidate evaluations rejected; runtime {result['runtime_s']:.1f} s")
     return "\n".join(lines)
 
@@ -155,7 +194,8 @@ def run_case(case: dict, n_bootstrap: int = 9) -> dict:
         return {"truth": case["truth"], "values": list(case["values"]), "named": "error", "all": [],
                 "verdict": f"error: {e}", "baseline_ratio": float("nan"), "ratio_after_first": float("nan"),
                 "final_ratio": float("nan"), "generate_s": t1 - t0, "run_s": time.perf_counter() - t1}
-    named = res["effects"][0] if res["effects"] else \
+    # strict: every name the workflow gives counts (a spurious extra one is a wrong answer)
+    named = " + ".join(res["effects"]) if res["effects"] else \
         ("none" if res["final_fingerprint"]["consistent_with_noise"] else "unexplained")
     first = res["steps"][0]["gap_after"]["ratio"] if res["steps"] else res["baseline_gap"]["ratio"]
     return {"truth": case["truth"], "values": list(case["values"]), "named": named, "all": res["effects"],
@@ -216,25 +256,3 @@ def confusion_text(results: list[dict]) -> str:
                          f"final {r['final_ratio']:.2f} x noise (after first step {r['ratio_after_first']:.2f}); "
                          f"{r['verdict'][:120]}")
     return "\n".join(lines)
-
-
-def html_section(effects_json: dict, figure_dir: str = "figures") -> str:
-    """An HTML fragment (for the project's HTML report) from a written ``effects.json`` document."""
-    import html
-
-    e = lambda x: html.escape(str(x))  # noqa: E731
-    bg, fg = effects_json["baseline_gap"], effects_json["final_gap"]
-    rows = "".join(
-        f"<tr><td>{i}</td><td>{e(s['effect'])}</td><td>"
-        + "<br>".join(f"{e(p['name'])} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {e(p['unit'])}"
-                      for p in s["parameters"])
-        + f"</td><td>{s['gap_before']['gap']:.4f}</td><td>{s['gap_after']['gap']:.4f}</td></tr>"
-        for i, s in enumerate(effects_json["steps"], 1))
-    figs = "".join(f'<img src="{e(f)}" width="420">' for f in effects_json.get("files", []) if f.endswith(".png"))
-    return (f"<section id='discrepancy'><h2>Model vs measurement: discrepancy workflow</h2>"
-            f"<p>Verdict: <b>{e(effects_json['verdict'])}</b></p>"
-            f"<p>Noise ({e(effects_json['noise']['method'])}): {effects_json['noise']['level']:.4f}; gap "
-            f"{bg['gap']:.4f} ({bg['ratio']:.2f} x noise) &rarr; {fg['gap']:.4f} ({fg['ratio']:.2f} x noise)</p>"
-            f"<table><tr><th>step</th><th>effect</th><th>parameters (95% interval)</th><th>gap before</th>"
-            f"<th>gap after</th></tr>{rows}</table>"
-            f"<p>{len(effects_json['rejected'])} candidate evaluations rejected (see effects.json).</p>{figs}</section>")

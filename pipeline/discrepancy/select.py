@@ -1,25 +1,36 @@
 """Score the candidate effects and choose (or refuse to choose) the missing one.
 
+0. **Calibration**: the baseline's uncertain parameters (tyre stiffness and its
+   front/rear balance, strut damping and its balance, the seat's stiffness and
+   damping: :func:`.effects.calibration_effect`) are fitted first and stay free
+   in every later fit, so each candidate is judged against the best the
+   baseline can do.  At the end each of them is tested (held at nominal,
+   everything else refitted: a likelihood-ratio test at ``ALPHA_EFFECT / n``,
+   scaled by chi2/dof when a discrepancy remains) and reported as
+   ``parameter:<name>`` when off nominal.
+
 For each candidate whose fingerprint fits (:func:`.fingerprints.compatible`):
 
 1. **Fit**: bounded multi-start least squares (``scipy.optimize.least_squares``,
    'trf') of the noise-weighted log-magnitude residual ``(ln|H_meas| -
-   ln|H_model|)/sigma``, jointly with the effects already accepted (warm-started
-   at their values); the candidate starts at "absent" and at its own start
-   points.  Parameters are fitted in [0, 1] coordinates (log for scale-type
-   parameters).
+   ln|H_model|)/sigma``: screened with the model so far held (at the current
+   and at the nominal calibration), then the best ``joint_top`` refitted jointly
+   with the calibration and the effects already accepted (warm-started at their
+   values); the candidate starts at "absent" and at its own start points.
+   Parameters are fitted in [0, 1] coordinates (log for scale-type parameters).
 2. **Criteria**, all required:
    - improvement ``d_chi2 = chi2_before - chi2_after`` above the significance
      threshold ``max(analytic, bootstrap)``: analytic = the chi2_k quantile at
      ``ALPHA_EFFECT / n_candidates`` (Bonferroni); bootstrap = the largest
-     improvement the same candidate achieves on ``n_bootstrap`` parametric
+     improvement the candidate achieves on ``n_bootstrap`` parametric
      replicates of the current model plus noise (sigma per point), which
      calibrates for the strength parameter on its boundary and for nuisance
      parameters that are undefined when the effect is absent;
    - information criterion: ``dBIC = d_chi2 - k ln N > 0``;
-   - held-out gap: refitted without a held-out part (each amplitude group in
-     turn when there are two or more, else even/odd frequencies), the chi2 of
-     the held-out part must fall;
+   - held-out gap: the current model and the model with the candidate both
+     refitted without a held-out part (each amplitude group in turn when there
+     are two or more, else even/odd frequencies); the candidate's chi2 on the
+     held-out part must be the lower;
    - plausible values: the strength parameter not at its far bound, and its
      95 % interval (Jacobian covariance) excludes "absent";
    - it explains the located discrepancy: at least ``MIN_EXPLAINED`` (half)
@@ -28,8 +39,8 @@ For each candidate whose fingerprint fits (:func:`.fingerprints.compatible`):
    Candidates are tried in order of dBIC; the first that passes everything is
    accepted.  None passing: the answer is ``none`` when the residual is
    consistent with noise, else "unexplained discrepancy at <cells>".
-3. **Iterate** greedily, at most ``max_effects`` (3), re-checking the null
-   (:func:`.fingerprints.null_check`) before each step.
+3. **Iterate** greedily, at most ``max_effects`` (3) structural effects,
+   re-checking the null (:func:`.fingerprints.null_check`) before each step.
 """
 
 from __future__ import annotations
@@ -45,10 +56,15 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .effects import Context, Effect, candidate_library, make_groups, predict, realise
+from .effects import (CALIBRATION, Context, Effect, calibration_effect, candidate_library, make_groups, predict,
+                      realise, reset_friction_starts)
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
+# A nominal value is "wrong" (parameter:<name>) only when it is off by more than this as well as
+# significantly: nominal stiffness and damping are not known better than about +-10 %, and a few per
+# cent of drift is what an uncertain parameter does when it soaks up an imperfect model elsewhere.
+MIN_PARAMETER_CHANGE = 0.10
 MIN_EXPLAINED = 0.5   # an accepted effect removes at least half the excess chi2 of some flagged cell
 Z95 = 1.959964
 
@@ -122,7 +138,7 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
         return f
     effs = [e for e, _ in accepted] + ([cand] if cand is not None else [])
     if not effs:
-        r = prob.r([], lnm) / prob.sigma
+        r = prob.r(list(_fixed), lnm) / prob.sigma
         r = r if rows is None else r[rows]
         return Fit([], float(r @ r), np.zeros(0), None, 1)
     sizes = [e.k for e in effs]
@@ -206,6 +222,7 @@ class Settings:
     candidates: Sequence[str] | None = None   # restrict the library (names); None = all
     max_nfev: int = 60
     joint_top: int = 3                        # candidates refitted jointly with the accepted effects
+    calibrate: bool = True                    # refit the baseline's uncertain parameters in every fit
 
 
 def _explained(prob: Problem, flagged_cells: pd.DataFrame, f: Fit) -> dict:
@@ -233,13 +250,14 @@ def _heldout_folds(d: pd.DataFrame) -> list[tuple[str, np.ndarray]]:
 
 
 def _heldout(prob: Problem, accepted, cand: Effect, full: Fit) -> dict:
+    """Both the current model and the model with the candidate refitted without a held-out part."""
     total_before, total_after, folds = 0.0, 0.0, []
-    base_r = prob.r(accepted) / prob.sigma
     for label, held in _heldout_folds(prob.d):
         train = np.where(~held)[0]
+        f0 = fit(prob, accepted, None, rows=train, max_nfev=40)
         f = fit(prob, accepted, cand, rows=train, starts=[full.values(cand.name)], max_nfev=40)
-        r = prob.r(f.effects) / prob.sigma
-        b, a = float(base_r[held] @ base_r[held]), float(r[held] @ r[held])
+        r0, r = prob.r(f0.effects) / prob.sigma, prob.r(f.effects) / prob.sigma
+        b, a = float(r0[held] @ r0[held]), float(r[held] @ r[held])
         folds.append({"held_out": label, "chi2_before": b, "chi2_after": a, "n": int(held.sum())})
         total_before += b
         total_after += a
@@ -247,19 +265,64 @@ def _heldout(prob: Problem, accepted, cand: Effect, full: Fit) -> dict:
             "folds": folds}
 
 
-def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng) -> dict:
+def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, fitted=None) -> dict:
     H0 = prob.H(accepted)
     ln0 = np.log(np.abs(H0))
     imp = []
+    # In each replicate only the candidate is fitted, the model so far (calibration and accepted
+    # effects) held at its values: the improvement a candidate with parameters on their boundary can
+    # make out of noise alone.  (Refitting everything in every replicate as well costs 10-20x the time
+    # for a threshold that is dominated by the candidate's own freedom.)
     for _ in range(settings.n_bootstrap):
         lnm = ln0 + prob.sigma * rng.standard_normal(prob.N)
-        before = fit(prob, accepted, None, lnm=lnm) if not accepted else None
-        c_before = before.chi2 if before is not None else float(np.sum(((lnm - ln0) / prob.sigma) ** 2))
-        after = fit(prob, accepted, cand, lnm=lnm, max_nfev=settings.max_nfev)
+        c_before = float(np.sum(((lnm - ln0) / prob.sigma) ** 2))
+        # starts: absent and the candidate's fit to the real data (where noise would have to lead it)
+        after = fit(prob, [], cand, lnm=lnm, max_nfev=settings.max_nfev, _fixed=list(accepted),
+                    starts=[fitted] if fitted is not None else None)
         imp.append(max(c_before - after.chi2, 0.0))
     imp = np.array(imp)
     return {"n": int(imp.size), "max": float(imp.max()) if imp.size else 0.0,
             "q95": float(np.quantile(imp, 0.95)) if imp.size else 0.0, "improvements": imp.round(3).tolist()}
+
+
+def _as_fit(prob: Problem, accepted) -> Fit:
+    """A Fit at the given values (z, Jacobian), for intervals of the final model."""
+    return fit(prob, accepted, None, max_nfev=1)
+
+
+def _calibration_tests(prob: Problem, accepted, settings: Settings) -> dict:
+    """Which of the baseline's uncertain parameters are off nominal: a likelihood-ratio test per parameter.
+
+    Each parameter is held at nominal and everything else refitted; the rise in
+    chi2 (divided by chi2/dof when that is above 1) must exceed the chi2_1
+    quantile at ``ALPHA_EFFECT / n`` (Bonferroni; the parameter is interior, so
+    the analytic threshold holds), the 95 % interval must exclude nominal and
+    the value be off nominal by at least ``MIN_PARAMETER_CHANGE``.  Those are
+    reported as ``parameter:<name>``.
+    """
+    cal_vals = dict(zip(accepted[0][0].params, accepted[0][1]))
+    full = fit(prob, accepted, None, max_nfev=1)
+    chi2_full = full.chi2
+    dof = prob.N - len(full.z)
+    iv = [p for p in intervals(full, dof) if p["effect"] == CALIBRATION]
+    # a residual above noise (an unexplained discrepancy) inflates every chi2 difference: scale by
+    # chi2/dof (quasi-likelihood), as the intervals do
+    over = max(1.0, chi2_full / max(dof, 1))
+    thr = float(chi2_dist.isf(ALPHA_EFFECT / max(len(iv), 1), 1))
+    tests, significant = [], []
+    for p in iv:
+        held = calibration_effect(prob.ctx, fixed=[p["name"]])
+        acc = [(held, tuple(cal_vals[n] for n in held.params))] + list(accepted[1:])
+        f0 = fit(prob, acc, None, max_nfev=settings.max_nfev)
+        d = f0.chi2 - chi2_full
+        excl = not (p["low"] <= 1.0 <= p["high"])
+        big = abs(math.log(p["value"])) >= math.log(1 + MIN_PARAMETER_CHANGE)
+        ok = d / over > thr and excl and big
+        tests.append({**p, "d_chi2_if_nominal": d, "overdispersion": over, "threshold": thr,
+                      "significant": bool(ok)})
+        if ok:
+            significant.append(f"parameter:{p['name']}")
+    return {"parameters": tests, "significant": significant, "threshold": thr}
 
 
 def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, normalised: bool = False,
@@ -268,6 +331,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     settings = settings or Settings()
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
+    reset_friction_starts()   # the friction solver's warm starts: this run's history only (reproducible)
     prob = Problem(data, occupant, normalised=normalised, noise=noise)
     lib = candidate_library(prob.ctx)
     if settings.candidates is not None:
@@ -276,7 +340,15 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     steps, rejected = [], []
     r0 = prob.r([])
     baseline_gap = gap_summary(prob.d, r0, prob.sigma)
-    chi2_cur = float(np.sum((r0 / prob.sigma) ** 2))
+    # The baseline's uncertain parameters are refitted first and stay free in every later fit, so a
+    # candidate is judged against the best the baseline can do, not against its nominal values.
+    cal = calibration_effect(prob.ctx) if settings.calibrate else None
+    calibration = None
+    if cal is not None:
+        fc = fit(prob, [], cal, max_nfev=settings.max_nfev)
+        accepted = [(cal, fc.values(CALIBRATION))]
+        calibration = {"gap_before": baseline_gap, "gap_after": gap_summary(prob.d, prob.r(accepted), prob.sigma)}
+    chi2_cur = float(np.sum((prob.r(accepted) / prob.sigma) ** 2))
     verdict = None
     fps = []
     lnN = math.log(prob.N)
@@ -295,6 +367,13 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                 rejected.append({"step": step + 1, "effect": e.name, "reason": why})
                 continue
             f = fit(prob, accepted, e, max_nfev=settings.max_nfev, joint=False)
+            if cal is not None:
+                # the calibration alone may have bent the uncertain parameters towards this effect's
+                # signature; screen the candidate against the nominal values too and keep the better
+                nominal = [(a, a.absent) if a.name == CALIBRATION else (a, v) for a, v in accepted]
+                fn = fit(prob, nominal, e, max_nfev=settings.max_nfev, joint=False)
+                if fn.chi2 < f.chi2:
+                    f = fn
             d_chi2 = chi2_cur - f.chi2
             scored.append((d_chi2 - e.k * lnN, d_chi2, e, f))
             if log:
@@ -304,7 +383,12 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         if accepted:  # joint refit (accepted effects free, warm-started) of the best screened candidates
             top = []
             for dbic, d_chi2, e, f in scored[:settings.joint_top]:
-                fj = fit(prob, accepted, e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
+                # from the screened candidate with the model it was screened against (current or nominal
+                # calibration), and from the current model
+                fj = fit(prob, f.effects[:-1], e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
+                if any(not np.allclose(v, v2) for (_, v), (_, v2) in zip(f.effects[:-1], accepted)):
+                    fj2 = fit(prob, accepted, e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
+                    fj = fj2 if fj2.chi2 < fj.chi2 else fj
                 if fj.chi2 > f.chi2:
                     fj = f
                 dc = chi2_cur - fj.chi2
@@ -347,7 +431,8 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                 rejected.append({"step": step + 1, "effect": e.name, "reason": "held-out gap did not fall",
                                  "evidence": ev})
                 continue
-            bs = _bootstrap(prob, accepted, e, settings, rng) if settings.n_bootstrap > 0 else {"max": 0.0}
+            bs = (_bootstrap(prob, accepted, e, settings, rng, fitted=f.values(e.name)) if settings.n_bootstrap > 0
+                  else {"max": 0.0})
             ev["bootstrap"] = bs
             thr = max(analytic, bs["max"])
             ev["significance_threshold"] = thr
@@ -377,18 +462,24 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                       "evidence": ev})
         if log:
             log(f"accepted {e.name}")
+    if cal is not None:   # the final model refitted (all free), then each uncertain parameter tested
+        ff = fit(prob, accepted, None, max_nfev=settings.max_nfev)
+        if ff.chi2 < float(np.sum((prob.r(accepted) / prob.sigma) ** 2)):
+            accepted = ff.effects
+        calibration.update(_calibration_tests(prob, accepted, settings))
     r_fin = prob.r(accepted)
     final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
+    named = [s["effect"] for s in steps] + (calibration["significant"] if calibration else [])
     if final_fp["consistent_with_noise"]:
-        verdict = "none" if not steps else " + ".join(s["effect"] for s in steps)
+        verdict = " + ".join(named) if named else "none"
     else:
         where = ", ".join(final_fp["flagged"][:6])
-        verdict = (" + ".join(s["effect"] for s in steps) + "; " if steps else "") + \
-            f"unexplained discrepancy at {where}"
-    return {"verdict": verdict, "effects": [s["effect"] for s in steps],
+        verdict = (" + ".join(named) + "; " if named else "") + f"unexplained discrepancy at {where}"
+    return {"verdict": verdict, "effects": named, "structural_effects": [s["effect"] for s in steps],
+            "calibration": calibration,
             "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected,
             "final_gap": gap_summary(prob.d, r_fin, prob.sigma), "noise": prob.noise.to_dict(),
-            "final_parameters": steps[-1]["all_parameters"] if steps else [],
+            "final_parameters": intervals(_as_fit(prob, accepted), prob.N) if accepted else [],
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
             "fingerprints": fps, "peaks_baseline": peak_errors(prob.d, prob.H([])),
             "peaks_final": peak_errors(prob.d, prob.H(accepted)),

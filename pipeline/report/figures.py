@@ -63,11 +63,18 @@ def _finish(fig, out_png, title: str, simulated: bool) -> Path:
 
 
 def save(fig, out_png, dpi: int = DPI) -> Path:
-    """Write a figure to PNG (creating the folder) and close it; the one place figures are saved."""
+    """Write a figure to PNG atomically (creating the folder) and close it; the one place figures are saved."""
+    import io
+
+    from pipeline.tables import atomic_write_bytes
+
     out_png = Path(out_png)
     out_png.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out_png, dpi=dpi)
+    buf = io.BytesIO()
+    fig.savefig(buf, dpi=dpi, format="png")
     _plt().close(fig)
+    atomic_write_bytes(out_png, buf.getvalue())
+    out_png.chmod(0o644)  # a temporary file's 0600 would keep a browser run as another user out
     return out_png
 
 

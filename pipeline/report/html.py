@@ -146,11 +146,13 @@ def bullets(items: Iterable[str]) -> str:
     return "<ul>" + "".join(f"<li>{esc(i)}</li>" for i in items) + "</ul>"
 
 
-def figure(png: bytes, caption: str, *, name: str, alt: str | None = None) -> str:
-    """A figure with the PNG embedded as a data URI; ``name`` is the file in ``figures/`` it was written to."""
+def figure(png: bytes, caption: str, *, name: str, alt: str | None = None, file: str | None = None) -> str:
+    """A figure with the PNG embedded as a data URI; ``file`` (default ``figures/<name>``) is where it was
+    written, relative to the report's folder."""
+    file = file or f"figures/{name}"
     return (f'<figure id="fig-{esc(name)}"><img src="{data_uri(png)}" alt="{esc(alt or caption)}" '
-            f'data-file="figures/{esc(name)}"><figcaption>{esc(caption)} '
-            f'<span style="color:#777">(figures/{esc(name)})</span></figcaption></figure>')
+            f'data-file="{esc(file)}"><figcaption>{esc(caption)} '
+            f'<span style="color:#777">({esc(file)})</span></figcaption></figure>')
 
 
 def section(title: str, *parts: str, anchor: str | None = None) -> str:

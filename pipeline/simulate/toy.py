@@ -168,6 +168,9 @@ def write_toy_study(out: str | Path, participants: int = 2, seed: int = 1,
     truth = {"banner": BANNER, "seed": seed, "body_sdof": BODY, "seat_sdof": SEAT, "noise_g": NOISE_G,
              "participants": truth_people, "seat_reference": SEAT_REFERENCE}
     (out / "SIMULATED.txt").write_text(BANNER + "\n")
+    # the toy car is two closed-form SDOFs, not the 10-DOF car the discrepancy workflow starts from
+    (out / "study.toml").write_text("# SIMULATED toy study (pipeline.simulate.toy)\n[discrepancy]\n"
+                                    "enabled = false   # the toy car is not the integrated 10-DOF car\n")
     (out / "simulation_truth.json").write_text(json.dumps(truth, indent=2))
     return {"exports": n_files, "participants": len(people)}
 

@@ -42,6 +42,8 @@ TABLES = ("runs", "channels", "trial_metrics", "transmissibility", "ratings", "r
           "contours", "predicted_dci")
 #: reports/ files shown when present (stage model-report)
 EXTRA_CSV = ("model_vs_thesis.csv",)
+#: the discrepancy stage's result, shown when present
+EFFECTS = "discrepancy/effects.json"
 MAX_REJECTIONS = 20
 
 
@@ -83,6 +85,8 @@ def _sources(out_dir: Path, raw_dir: Path | None, reports_dir: Path) -> list[dic
     for p in [out_dir / "summary.json", *(reports_dir / n for n in EXTRA_CSV)]:
         if p.exists():
             src.append({"path": p.name, "sha256": sha256_file(p)})
+    if (reports_dir / EFFECTS).exists():
+        src.append({"path": EFFECTS, "sha256": sha256_file(reports_dir / EFFECTS)})
     if raw_dir is not None and (Path(raw_dir) / SIMULATED_FILE).exists():
         src.append({"path": SIMULATED_FILE, "sha256": sha256_file(Path(raw_dir) / SIMULATED_FILE)})
     return src
@@ -370,6 +374,10 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                 add("Dynamics models vs the thesis", H.paragraph(f"reports/{name} unreadable: {exc}", "note"),
                     anchor="model-vs-thesis")
 
+    disc = discrepancy_section(reports_dir)
+    if disc:
+        add("Model vs measurement: the discrepancy workflow", *disc, anchor="discrepancy")
+
     # figures
     fparts = list(fig_html)
     if failed:
@@ -390,3 +398,53 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
     title = "Ride-discomfort study report" + (" - SIMULATED DATA" if simulated else "")
     return H.page(title, parts, toc=toc, top=top, meta={"pipeline-cache-key": key, "pipeline-version": __version__,
                                                "simulated": "yes" if simulated else "no"})
+
+
+def discrepancy_section(reports_dir: Path) -> list[str]:
+    """The HTML parts of the discrepancy section from ``reports/discrepancy/effects.json`` ([] if absent)."""
+    path = Path(reports_dir) / EFFECTS
+    if not path.exists():
+        return []
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        return [H.paragraph(f"{EFFECTS} unreadable: {exc}", "note")]
+    bg, fg, noise = doc["baseline_gap"], doc["final_gap"], doc["noise"]
+    parts = [H.paragraph(
+        "The integrated 10-DOF model (Table 7.1) against the measured characterisation (ballast on the seat): "
+        "gap = RMS of ln(|H_measured| / |H_model|) over all points. The baseline's uncertain parameters (tyre "
+        "stiffness, strut damping, seat) are refitted in every fit; candidate effects are accepted only past a "
+        "bootstrap-calibrated threshold, an information criterion and a held-out test (pipeline.discrepancy)."),
+        H.key_values([("verdict", doc["verdict"]), ("noise level (ln units, " + str(noise["method"]) + ")",
+                                                     f"{noise['level']:.4f}"),
+                      ("gap, baseline", f"{bg['gap']:.4f} ({bg['ratio']:.1f} x noise)"),
+                      ("gap, final", f"{fg['gap']:.4f} ({fg['ratio']:.1f} x noise)"),
+                      ("points", doc.get("n_points")), ("runtime (s)", f"{doc.get('runtime_s', 0):.0f}")],
+                     id_prefix="discrepancy")]
+    rows = []
+    cal = doc.get("calibration")
+    if cal:
+        rows.append({"step": 0, "effect": "calibration (uncertain parameters refitted)", "parameters": "",
+                     "gap_before": cal["gap_before"]["gap"], "gap_after": cal["gap_after"]["gap"]})
+    for i, st in enumerate(doc.get("steps", []), 1):
+        ps = "; ".join(f"{p['name']} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {p['unit']}"
+                       for p in st["parameters"])
+        rows.append({"step": i, "effect": st["effect"], "parameters": ps,
+                     "gap_before": st["gap_before"]["gap"], "gap_after": st["gap_after"]["gap"]})
+    if rows:
+        parts.append(H.table(pd.DataFrame(rows), digits=4, caption="accepted steps, 95 % intervals"))
+    if cal and cal.get("parameters"):
+        cp = pd.DataFrame([{"parameter": p["name"], "x_nominal": p["value"], "ci95_low": p["low"],
+                            "ci95_high": p["high"], "d_chi2_if_nominal": p["d_chi2_if_nominal"],
+                            "significant": p["significant"]} for p in cal["parameters"]])
+        parts.append(H.table(cp, digits=4, flag="significant",
+                             caption="the baseline's uncertain parameters in the final model (x nominal)"))
+    parts.append(H.paragraph(f"{len(doc.get('rejected', []))} candidate evaluations rejected, each with its reason, "
+                             f"in {EFFECTS}."))
+    for f in doc.get("files", []):
+        if f.endswith(".png"):
+            png = path.parent / f
+            if png.exists():
+                parts.append(H.figure(png.read_bytes(), f"discrepancy: {Path(f).stem.replace('_re_', ' / ')}",
+                                      name=Path(f).name, file=f"{Path(EFFECTS).parent}/{f}"))
+    return parts

@@ -52,6 +52,29 @@ def test_paths_resolve_to_model_outputs_and_references(ctx):
     assert E.resolve_path("floor_roll/pad", "roll", outs) == ("floor_roll", "pad_roll")
     with pytest.raises(ValueError):
         E.resolve_path("knee/pad", "heave", outs)
+    # with a seat frame the cushion triangle's angles are the frame's
+    seat = E.get_effect("seat_cushion_mode", ctx)
+    framed = E.realise(ctx, [(seat, (14.0, 0.3, 1.0, 0.6, 0.9))]).asm.outputs
+    assert E.resolve_path("seat_pitch/floor_pitch", "pitch", framed) == ("seat_pitch", "floor_pitch")
+    assert E.resolve_path("seat_roll/pad_roll", "roll", framed) == ("seat_roll", "pad_roll")
+
+
+def test_seat_frame_rotation_is_a_rotational_sdof_on_the_floor(ctx):
+    """The frame's pitch (roll) over the floor's: K_r = k_m h^2 over the four mounts, I = m rho^2; the point-mass
+    ballast on the frame's centre adds no moment, so theta_f / theta_b = (K_r + i w C_r) / (K_r - w^2 I + i w C_r)."""
+    seat = E.get_effect("seat_cushion_mode", ctx)
+    m, r, d, rho_p, rho_r = 14.0, 0.3, 2.0, 0.6, 0.9
+    k_m = ctx.k5 / r
+    c_m = d * ctx.c5 * k_m / ctx.k5
+    f = np.linspace(1.0, 25.0, 49)
+    sk = E.design(f, (80.0,), {"pitch": ("seat_pitch/floor_pitch",), "roll": ("seat_roll/floor_roll",)})
+    got = E.synthesise(ctx, [(seat, (m, r, d, rho_p, rho_r))], sk, sigma=0.0)
+    w = 2 * np.pi * f
+    for mode, h, rho in (("pitch", E.SEAT_MOUNT_HALF_X, rho_p), ("roll", E.SEAT_MOUNT_HALF_Y, rho_r)):
+        K, C, I = k_m * h * h, c_m * h * h, m * rho * rho
+        want = np.abs((K + 1j * w * C) / (K - w * w * I + 1j * w * C))
+        np.testing.assert_allclose(got.loc[got["mode"] == mode, "magnitude"].to_numpy(), want, rtol=1e-9)
+    assert want.max() > 1.5   # a resonance, not a flat line
 
 
 def test_model_paths_agree_with_dynamics_transmissibility(ctx, skeleton):
@@ -89,8 +112,13 @@ def test_every_candidate_at_absent_is_the_baseline(ctx, skeleton):
     lib = E.candidate_library(ctx)
     names = {e.name for e in lib}
     assert {"seat_cushion_mode", "powertrain_mode", "tyre_damping", "suspension_friction",
-            "top_mount_stiffness", "parameter:damping", "parameter:cushion_stiffness"} <= names
-    for e in lib:
+            "top_mount_stiffness", "parameter:sprung_mass", "parameter:front_suspension_stiffness"} <= names
+    # the baseline's uncertain parameters are the calibration (refitted in every fit), not candidates
+    cal = E.calibration_effect(ctx)
+    assert cal.params == ("tyre_stiffness", "tyre_stiffness_front_rear", "damping", "damping_front_rear",
+                          "cushion_stiffness", "cushion_damping")
+    assert not names & {"parameter:damping", "parameter:cushion_stiffness", "parameter:front_tyre_stiffness"}
+    for e in lib + [cal]:
         H = E.predict(E.realise(ctx, [(e, e.absent)]), groups, len(d))
         assert np.abs(np.log(np.abs(H / H0))).max() < 1e-6, e.name
         Hs = E.predict(E.realise(ctx, [(e, e.starts[0] if e.starts else (1.3,))]), groups, len(d))
@@ -124,7 +152,7 @@ def test_top_mount_elimination_equals_a_massless_node_model(ctx):
 def test_friction_equivalent_damping_is_amplitude_dependent(ctx):
     fr = E.get_effect("suspension_friction", ctx)
     sk = E.design(FREQS, (20.0, 200.0), {"heave": ("floor/pad",)})
-    H = E.synthesise(ctx, [(fr, (150.0, 100.0))], sk, sigma=0.0)
+    H = E.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], sk, sigma=0.0)
     H0 = E.synthesise(ctx, [], sk, sigma=0.0)
     lo, hi = (H["input_amplitude_mm"] * H["frequency_hz"] < 10), (H["input_amplitude_mm"] * H["frequency_hz"] > 10)
     peak = lambda t, m: t.loc[m, "magnitude"].max()
@@ -140,7 +168,7 @@ def test_time_domain_generator_without_friction_matches_the_linear_model(ctx):
 
 def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     seat = E.get_effect("seat_cushion_mode", ctx)
-    tab = normalise(E.synthesise(ctx, [(seat, (15.0, 0.8, 1.0))], skeleton, sigma=0.03, seed=1))
+    tab = normalise(E.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     # the frame + ballast react on the floor too, so body paths may be flagged; seat/floor must be
@@ -149,9 +177,9 @@ def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     seat_only = {"scope": "seat", "kinds": ["missing_resonance", "level"]}
     assert not FP.compatible(E.get_effect("powertrain_mode", ctx), seat_only)[0]
     assert FP.compatible(E.get_effect("seat_cushion_mode", ctx), seat_only)[0]
-    assert not FP.compatible(E.get_effect("parameter:cushion_stiffness", ctx), {"scope": "body", "kinds": ["level"]})[0]
+    assert not FP.compatible(E.get_effect("seat_cushion_mode", ctx), {"scope": "body", "kinds": ["level"]})[0]
     fr = E.get_effect("suspension_friction", ctx)
-    tab = normalise(E.synthesise(ctx, [(fr, (150.0, 100.0))], skeleton, sigma=0.03, seed=1))
+    tab = normalise(E.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     assert "amplitude_dependence" in fp["kinds"]
@@ -188,7 +216,7 @@ def test_human_occupant_baseline_and_seat_mode(skeleton):
     H0 = E.synthesise(ctx, [], skeleton, sigma=0.0)
     Ha = E.synthesise(ctx, [(seat, seat.absent)], skeleton, sigma=0.0)
     assert np.abs(np.log(H0["magnitude"] / Ha["magnitude"])).max() < 1e-6
-    Hs = E.synthesise(ctx, [(seat, (15.0, 1.0, 1.0))], skeleton, sigma=0.0)
+    Hs = E.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
     sel = H0["path"] == "seat/floor"
     assert np.abs(np.log(Hs["magnitude"] / H0["magnitude"]))[sel].max() > 0.05
 
@@ -217,3 +245,16 @@ def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
     assert list((tmp_path / "out" / "figures").glob("*.png"))
     bad = ap.parse_args(["discrepancy", "--measured", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "o2")])
     assert bad.func(bad) == 2
+
+
+def test_a_wrong_uncertain_parameter_is_named_by_the_calibration(ctx, skeleton):
+    """All strut dampers 40 % stronger: the calibration's likelihood-ratio test names parameter:damping alone."""
+    step = E.truth_step("parameter:damping", (1.4,), ctx)
+    tab = E.synthesise(ctx, [step], skeleton, sigma=0.03, seed=4)
+    res = run(tab, "ballast:51", Settings(n_bootstrap=2))
+    assert res["effects"] == ["parameter:damping"], res["verdict"]
+    assert res["steps"] == []   # no structural effect invented
+    p = {q["name"]: q for q in res["calibration"]["parameters"]}
+    assert p["damping"]["low"] <= 1.4 <= p["damping"]["high"] or abs(p["damping"]["value"] - 1.4) < 0.02
+    assert not p["tyre_stiffness"]["significant"] and not p["damping_front_rear"]["significant"]
+    assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]

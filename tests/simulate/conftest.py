@@ -16,12 +16,16 @@ SMALL = dict(participants=20, select=["P20"], seed=3,
              exposure_frequencies={"heave": (2.0, 4.0, 5.0, 6.0, 12.0), "pitch": (4.0, 5.0, 6.0),
                                    "roll": (2.0, 4.0, 5.0, 6.0)})
 
+DISCREPANCY_TOML = "[discrepancy]\nbootstrap = 3\n"
+
 
 @pytest.fixture(scope="session")
 def small_study(tmp_path_factory) -> dict:
     root = tmp_path_factory.mktemp("simstudy")
     raw, out = root / "raw", root / "out"
     done = write_study(raw, jobs=2, **SMALL)
+    # `all` runs the discrepancy workflow on the characterisation; a few bootstrap replicates keep it quick
+    (raw / "study.toml").write_text(DISCREPANCY_TOML)
     rc = main(["all", "--raw", str(raw), "--out", str(out), "--jobs", "2", "--strict",
                "--reports", str(root / "reports")])
     manifest = json.loads((raw / "simulation_truth.json").read_text())

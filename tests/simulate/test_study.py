@@ -208,7 +208,26 @@ def test_manifest_present_and_not_read_by_the_etl(small_study, tmp_path):
     out = tmp_path / "out"
     assert main(["all", "--raw", str(raw), "--out", str(out), "--jobs", "1", "--strict",
                  "--reports", str(tmp_path / "rep")]) == 0
+    # the discrepancy workflow's answer does not come from the manifest either
+    got = json.loads((tmp_path / "rep" / "discrepancy" / "effects.json").read_text())
+    ref = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
+    assert got["verdict"] == ref["verdict"] and got["final_gap"] == ref["final_gap"]
     for table in ("ratings.parquet", "trial_metrics.parquet", "transmissibility.parquet"):
         a = pd.read_parquet(small_study["out"] / table).drop(columns=["source_file"], errors="ignore")
         b = pd.read_parquet(out / table).drop(columns=["source_file"], errors="ignore")
         pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True))
+
+
+def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small_study):
+    """`all` ran the workflow on the small study's characterisation (ballast 51 kg): without the manifest it
+    names the powertrain and the seat frame the truth car has (pipeline/simulate/params/truth.toml) and the
+    gap shrinks; the HTML report has the section."""
+    doc = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
+    assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
+    truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
+    pt = {p["name"]: p["value"] for s in doc["steps"] if s["effect"] == "powertrain_mode" for p in s["parameters"]}
+    f_truth = (truth["mount_stiffness"] / truth["mass"]) ** 0.5 / (2 * math.pi)
+    assert abs(pt["f_pt"] - f_truth) < 0.1 * f_truth
+    assert doc["final_gap"]["gap"] < 0.25 * doc["baseline_gap"]["gap"]
+    html = (small_study["root"] / "reports" / "index.html").read_text()
+    assert 'id="discrepancy"' in html and "powertrain_mode" in html
