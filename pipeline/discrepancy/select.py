@@ -311,13 +311,14 @@ def _calibration_tests(prob: Problem, accepted, settings: Settings) -> dict:
     thr = float(chi2_dist.isf(ALPHA_EFFECT / max(len(iv), 1), 1))
     tests, significant = [], []
     for p in iv:
-        held = calibration_effect(prob.ctx, fixed=[p["name"]])
-        acc = [(held, tuple(cal_vals[n] for n in held.params))] + list(accepted[1:])
-        f0 = fit(prob, acc, None, max_nfev=settings.max_nfev)
-        d = f0.chi2 - chi2_full
         excl = not (p["low"] <= 1.0 <= p["high"])
         big = abs(math.log(p["value"])) >= math.log(1 + MIN_PARAMETER_CHANGE)
-        ok = d / over > thr and excl and big
+        d = float("nan")
+        if big and excl:   # the refit with the parameter at nominal only where it could matter
+            held = calibration_effect(prob.ctx, fixed=[p["name"]])
+            acc = [(held, tuple(cal_vals[n] for n in held.params))] + list(accepted[1:])
+            d = fit(prob, acc, None, max_nfev=settings.max_nfev).chi2 - chi2_full
+        ok = big and excl and d / over > thr
         tests.append({**p, "d_chi2_if_nominal": d, "overdispersion": over, "threshold": thr,
                       "significant": bool(ok)})
         if ok:
