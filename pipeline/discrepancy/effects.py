@@ -61,6 +61,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from pipeline.dynamics import Angle, Body, Connection, Junction, ModelSpec, Point, assemble, build_model
+from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.assembly import _gradients, pad_kinematics
 from pipeline.dynamics.models import CORNER_PATTERNS
 
@@ -451,32 +452,6 @@ class Group:
     f: np.ndarray                # unique frequencies (Hz)
     amplitude_m: np.ndarray      # pad corner displacement amplitude per frequency (m)
     rows: list                   # (row indices, frequency indices, path)
-
-
-def resolve_path(path: str, mode: str, outputs) -> tuple[str, str]:
-    """(model output, reference) for a measured path 'num/den'."""
-    num, _, den = str(path).partition("/")
-    if not den:
-        raise ValueError(f"path {path!r}: expected 'output/reference', e.g. 'floor/pad'")
-    for ang in ("pitch", "roll"):
-        if num == f"seat_{ang}" and num not in outputs:
-            num = f"floor_{ang}"
-        if den == f"seat_{ang}" and den not in outputs:
-            den = f"floor_{ang}"
-    if num not in outputs:
-        raise ValueError(f"path {path!r}: the model has no output {num!r}")
-    if den == "pad":
-        if num.endswith("_pitch"):
-            den = "pad_pitch"
-        elif num.endswith("_roll"):
-            den = "pad_roll"
-        elif mode in ("heave", "pitch", "roll"):
-            den = f"pad_{mode}"
-        else:
-            raise ValueError(f"path {path!r} in mode {mode!r}: pad reference ambiguous")
-    elif den not in ("pad_heave", "pad_pitch", "pad_roll") and den not in outputs:
-        raise ValueError(f"path {path!r}: the model has no reference {den!r}")
-    return num, den
 
 
 def make_groups(data, outputs) -> list[Group]:

@@ -306,20 +306,12 @@ def plot_predicted_dci(predicted: pd.DataFrame, out_png, *, simulated: bool = Fa
 
 
 #: (mode, measured path, model output, model reference) for :func:`plot_transmissibility`.
-TRANSMISSIBILITY_PANELS = [
-    ("heave", "floor/pad", "floor", "pad_heave"),
-    ("heave", "seat/pad", "seat", "pad_heave"),
-    ("heave", "seat/floor", "seat", "floor"),
-    ("pitch", "floor_pitch/pad_pitch", "floor_pitch", "pad_pitch"),
-    ("pitch", "floor/pad_pitch", "floor", "pad_pitch"),
-    ("pitch", "seat/floor_pitch", "seat", "floor_pitch"),
-    ("pitch", "seat_pitch/pad_pitch", None, None),
-    ("pitch", "seat_pitch/floor_pitch", None, None),
-    ("roll", "floor_roll/pad_roll", "floor_roll", "pad_roll"),
-    ("roll", "floor/pad_roll", "floor", "pad_roll"),
-    ("roll", "seat/floor_roll", "seat", "floor_roll"),
-    ("roll", "seat_roll/pad_roll", None, None),
-    ("roll", "seat_roll/floor_roll", None, None),
+TRANSMISSIBILITY_PANELS = [   # (mode, path of transmissibility.parquet); the model's side: dynamics.paths
+    ("heave", "floor/pad"), ("heave", "seat/pad"), ("heave", "seat/floor"),
+    ("pitch", "floor_pitch/pad_pitch"), ("pitch", "floor/pad_pitch"), ("pitch", "seat/floor_pitch"),
+    ("pitch", "seat_pitch/pad_pitch"), ("pitch", "seat_pitch/floor_pitch"),
+    ("roll", "floor_roll/pad_roll"), ("roll", "floor/pad_roll"), ("roll", "seat/floor_roll"),
+    ("roll", "seat_roll/pad_roll"), ("roll", "seat_roll/floor_roll"),
 ]
 
 
@@ -329,14 +321,14 @@ def model_transmissibility(f_hz, occupant: str = "ballast:51", model: str = "int
     Columns ``mode, path, frequency_hz, magnitude``. (A computation, not a file read.)
     """
     from pipeline.dynamics import assemble, build_model
+    from pipeline.dynamics.paths import resolve_path
     from pipeline.dynamics.response import transmissibility
 
     asm = assemble(build_model(model, occupant=occupant))
     f = np.asarray(f_hz, dtype=float)
     rows = []
-    for mode, path, out, ref in TRANSMISSIBILITY_PANELS:
-        if out is None:
-            continue
+    for mode, path in TRANSMISSIBILITY_PANELS:
+        out, ref = resolve_path(path, mode, asm.outputs)
         mag = np.abs(transmissibility(asm, f, mode, out, reference=ref))
         rows.append(pd.DataFrame({"mode": mode, "path": path, "frequency_hz": f, "magnitude": mag}))
     return pd.concat(rows, ignore_index=True)
@@ -348,7 +340,7 @@ def plot_transmissibility(transmissibility: pd.DataFrame, out_png, model: pd.Dat
     """Measured |transmissibility| of the ``kind`` runs per mode and path, with the model's overlaid."""
     plt = _plt()
     t = transmissibility[transmissibility["kind"] == kind] if "kind" in transmissibility else transmissibility
-    panels = [(m, p) for m, p, _, _ in TRANSMISSIBILITY_PANELS if len(t[(t["mode"] == m) & (t["path"] == p)])
+    panels = [(m, p) for m, p in TRANSMISSIBILITY_PANELS if len(t[(t["mode"] == m) & (t["path"] == p)])
               or (model is not None and len(model[(model["mode"] == m) & (model["path"] == p)]))]
     by_mode = {m: [p for mm, p in panels if mm == m] for m in MODES}
     ncol = max([len(v) for v in by_mode.values()] + [1])

@@ -63,11 +63,11 @@ def plot_p20_vs_thesis(ratings_parquet, out_png, table_csv=TABLE_5_1, participan
     return save(fig, out_png, dpi=110)
 
 
-PANELS = [  # (mode, path in transmissibility.parquet, model output, model reference, title)
-    ("heave", "floor/pad", "floor", "pad_heave", "heave: floor / pad"),
-    ("heave", "seat/floor", "seat", "floor", "heave: seat / floor"),
-    ("pitch", "floor_pitch/pad_pitch", "floor_pitch", "pad_pitch", "pitch: floor pitch / pad pitch"),
-    ("roll", "floor_roll/pad_roll", "floor_roll", "pad_roll", "roll: floor roll / pad roll"),
+PANELS = [  # (mode, path in transmissibility.parquet, title); the model's side: pipeline.dynamics.paths
+    ("heave", "floor/pad", "heave: floor / pad"),
+    ("heave", "seat/floor", "heave: seat / floor"),
+    ("pitch", "floor_pitch/pad_pitch", "pitch: floor pitch / pad pitch"),
+    ("roll", "floor_roll/pad_roll", "roll: floor roll / pad roll"),
 ]
 _THESIS_KEYS = {("heave", "floor/pad"): ("floor_re_pad", "heave"), ("heave", "seat/floor"): ("seat_re_floor", "heave"),
                 ("pitch", "floor_pitch/pad_pitch"): ("floor_angular_re_pad_angular", "pitch"),
@@ -78,6 +78,7 @@ def plot_transmissibility_vs_model(transmissibility_parquet, out_png, occupant: 
                                    resonances_csv=RESONANCES) -> Path:
     """Characterisation transmissibility (simulated measurement) vs the thesis 10-DOF model."""
     from pipeline.dynamics import assemble, build_model, transmissibility
+    from pipeline.dynamics.paths import resolve_path
 
     plt = _plt()
     t = pd.read_parquet(transmissibility_parquet)
@@ -86,7 +87,8 @@ def plot_transmissibility_vs_model(transmissibility_parquet, out_png, occupant: 
     f = np.arange(0.25, 20.001, 0.05)
     res = pd.read_csv(resonances_csv) if Path(resonances_csv).exists() else pd.DataFrame()
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
-    for ax, (mode, path, out, ref, title) in zip(axes.flat, PANELS):
+    for ax, (mode, path, title) in zip(axes.flat, PANELS):
+        out, ref = resolve_path(path, mode, asm.outputs)
         meas = t[(t["mode"] == mode) & (t["path"] == path)].sort_values("frequency_hz")
         model = np.abs(transmissibility(asm, f, mode, out, reference=ref))
         ax.plot(f, model, "-", color="k", lw=1.5, label=f"thesis 10-DOF model ({occupant})")
