@@ -452,6 +452,9 @@ class Group:
     f: np.ndarray                # unique frequencies (Hz)
     amplitude_m: np.ndarray      # pad corner displacement amplitude per frequency (m)
     rows: list                   # (row indices, frequency indices, path)
+    u: np.ndarray | None = None  # (F, 4) measured pad pattern per frequency, FL FR RL RR, per amplitude_m
+    _kin: dict | None = field(default=None, repr=False)   # pad kinematics of u per frequency (cached)
+    _nominal: tuple | None = field(default=None, repr=False)  # (key, nominal pattern per frequency) (cached)
 
 
 def make_groups(data, outputs) -> list[Group]:
@@ -470,8 +473,51 @@ def make_groups(data, outputs) -> list[Group]:
         # that over the mean |pattern| (1 for heave/pitch/roll, 1/2 for pitch-roll: two pads still)
         pat = CORNER_PATTERNS.get(str(mode), {"x": 1})
         scale = float(np.mean([abs(v) for v in pat.values()]))
-        groups.append(Group(str(mode), str(amp), f, amp_mm / 1000.0 / scale, rows))
+        amplitude_m = amp_mm / 1000.0 / scale
+        groups.append(Group(str(mode), str(amp), f, amplitude_m, rows, _measured_pattern(sub, inv, f, amplitude_m)))
     return groups
+
+
+PAD_PATTERN_COLUMNS = tuple(f"pad_accel_{part}_{c}_ms2" for c in CORNERS for part in ("re", "im"))
+
+
+def _measured_pattern(sub, inv, f, amplitude_m) -> np.ndarray | None:
+    """The pads' measured displacement phasors (ETL pad_accel_* columns) per frequency, per amplitude_m.
+
+    None (the nominal pattern is used) unless every row of the group has all four corners.
+    """
+    if not all(c in sub.columns for c in PAD_PATTERN_COLUMNS):
+        return None
+    a = sub[list(PAD_PATTERN_COLUMNS)].to_numpy(float)
+    if not np.all(np.isfinite(a)):
+        return None
+    acc = np.zeros((f.size, len(CORNERS)), dtype=complex)
+    acc[inv] = a[:, 0::2] + 1j * a[:, 1::2]            # every row of a run carries the same pattern
+    w = 2 * np.pi * f
+    disp = acc / (-(w * w))[:, None]                    # displacement phasor, m
+    return disp / amplitude_m[:, None]
+
+
+def group_pattern(asm, grp: Group) -> np.ndarray:
+    """(F, m) input pattern per frequency over ``asm.inputs``: measured where known, else the nominal one.
+
+    The same array object for the same inputs and pattern (its kinematics are cached on it)."""
+    if grp.u is not None and tuple(asm.inputs) == CORNERS:
+        return grp.u
+    nominal = _pattern(asm, grp.mode)
+    key = (tuple(asm.inputs), nominal.tobytes())
+    if grp._nominal is None or grp._nominal[0] != key:
+        grp._nominal = (key, np.repeat(nominal[None], grp.f.size, axis=0))
+    return grp._nominal[1]
+
+
+def _group_kinematics(asm, grp: Group, U: np.ndarray) -> dict:
+    """Pad heave (m), pitch and roll (rad) of each frequency's pattern (cached on the group)."""
+    if grp._kin is None or grp._kin["U"] is not U:
+        geo = asm.spec.geometry or {}
+        per = [pad_kinematics(geo, dict(zip(asm.inputs, row))) for row in U]
+        grp._kin = {"U": U, **{k: np.array([p[k] for p in per]) for k in ("heave", "pitch", "roll", "warp")}}
+    return grp._kin
 
 
 def _pattern(asm, mode: str) -> np.ndarray:
@@ -497,9 +543,9 @@ def _system(rm: Realised, f: np.ndarray):
 def solve_group(rm: Realised, grp: Group, tol: float = 1e-6):
     """Complex DOF responses X (F, n) per unit pattern, s (F,), pattern u (friction: at the group's amplitudes)."""
     asm = rm.asm
-    u = _pattern(asm, grp.mode)
+    u = group_pattern(asm, grp)                                 # (F, m)
     A, s, corners, G, GG = _system(rm, grp.f)
-    rhs = (asm.B_k @ u)[None] + s[:, None] * (asm.B_c @ u)[None]
+    rhs = u @ asm.B_k.T + s[:, None] * (u @ asm.B_c.T)
     X = np.linalg.solve(A, rhs[..., None])[..., 0]
     if not rm.friction:
         return X, s, u
@@ -557,20 +603,21 @@ def reset_friction_starts() -> None:
 
 
 def _linear_solves(rm: Realised, groups: Sequence[Group]) -> dict:
-    """Linear model: one batched solve per distinct frequency set, all mode patterns as columns."""
+    """Linear model: one batched solve over every distinct frequency, each group's pattern a column.
+
+    Returns (mode, amp) -> (X (F, n), s (F,), pattern (F, m)) for each group.
+    """
     asm = rm.asm
     fu = np.unique(np.concatenate([g.f for g in groups]))
-    modes = sorted({g.mode for g in groups})
-    U = np.stack([_pattern(asm, m) for m in modes], axis=1)    # (m, P)
     A, s, *_ = _system(rm, fu)
-    rhs = (asm.B_k @ U)[None] + s[:, None, None] * (asm.B_c @ U)[None]
-    X = np.linalg.solve(A, rhs)                                 # (F, n, P)
-    out = {}
-    for g in groups:
+    pats = [group_pattern(asm, g) for g in groups]
+    rhs = np.zeros((fu.size, asm.n, len(groups)), dtype=complex)
+    for j, (g, U) in enumerate(zip(groups, pats)):
         pos = np.searchsorted(fu, g.f)
-        j = modes.index(g.mode)
-        out[(g.mode, g.amp)] = (X[pos, :, j], s[pos], U[:, j])
-    return out
+        rhs[pos, :, j] = U @ asm.B_k.T + s[pos, None] * (U @ asm.B_c.T)
+    X = np.linalg.solve(A, rhs)                                 # (F, n, groups)
+    return {(g.mode, g.amp): (X[np.searchsorted(fu, g.f), :, j], s[np.searchsorted(fu, g.f)], U)
+            for j, (g, U) in enumerate(zip(groups, pats))}
 
 
 def predict(rm: Realised, groups: Sequence[Group], n_rows: int) -> np.ndarray:
@@ -580,13 +627,13 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int) -> np.ndarray:
     lin = _linear_solves(rm, groups) if not rm.friction else None
     for grp in groups:
         X, s, u = lin[(grp.mode, grp.amp)] if lin is not None else solve_group(rm, grp)
-        kin = pad_kinematics(asm.spec.geometry or {}, dict(zip(asm.inputs, u)))
+        kin = _group_kinematics(asm, grp, u)
         cache = {}
 
         def ev(name):
             if name not in cache:
                 if name.startswith("pad_"):
-                    cache[name] = np.full(s.size, kin[name[4:]])
+                    cache[name] = kin[name[4:]]
                 else:
                     cache[name] = asm.outputs[name].evaluate(s, X, u)
             return cache[name]

@@ -15,18 +15,26 @@ accelerations. Which paths a run gives depends on what it excites:
 Warp twists the body rather than tilting a plane, so none of these is defined
 for it; non-sine runs have no stimulus line. Both are skipped and counted.
 H1, coherence and the stimulus-line share: ``pipeline.signal.transfer``.
+
+Each row also carries the run's measured pad pattern: the complex amplitude
+of each corner's pad acceleration at the stimulus frequency
+(``pad_accel_re_FL_ms2``, ``pad_accel_im_FL_ms2``, ...; phase from the start
+of the steady window, block average), so that a model can be driven with what
+the pads did rather than the nominal pattern (servo gain and phase errors per
+corner).
 """
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import pandas as pd
 
 from pipeline.config import StudyConfig
 from pipeline.parallel import map_items
 from pipeline.signal.metrics import steady_slice
-from pipeline.signal.transfer import h1_at_frequency
+from pipeline.signal.transfer import h1_at_frequency, line_amplitudes
 from pipeline.stages.common import derived_channels, levels_digest, load_run, summary, update_rejected
 from pipeline.tables import cache_key, is_current, provenance, write_table
 
@@ -34,6 +42,8 @@ STAGE = "transmissibility"
 OUTPUT = "transmissibility.parquet"
 
 VERTICAL = [("floor_z", "pad_z"), ("seat_z", "pad_z"), ("seat_z", "floor_z")]
+CORNERS = ("FL", "FR", "RL", "RR")
+PATTERN_COLUMNS = [f"pad_accel_{part}_{c}_ms2" for c in CORNERS for part in ("re", "im")]
 
 
 def angular_paths(axis: str) -> list[tuple[str, str]]:
@@ -64,6 +74,13 @@ def transmissibility_for_run(task: tuple[str, tuple[float, float], float]) -> li
     fs, f = run["sample_rate_hz"], run["frequency_hz"]
     derived = derived_channels(channels, signals, seat_reference)
     steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
+    pads = {c["corner"]: c["name"] for c in channels
+            if c.get("location") == "pad" and c.get("quantity") == "acceleration" and c.get("corner")}
+    pattern = {}
+    for corner in CORNERS:
+        a = (complex(np.mean(line_amplitudes(signals[pads[corner]][steady], fs, f, min_block_s)))
+             if corner in pads else complex(np.nan, np.nan))
+        pattern[f"pad_accel_re_{corner}_ms2"], pattern[f"pad_accel_im_{corner}_ms2"] = a.real, a.imag
     rows = []
     for out, inp in PATHS[run["mode"]]:
         if out not in derived or inp not in derived:
@@ -72,7 +89,7 @@ def transmissibility_for_run(task: tuple[str, tuple[float, float], float]) -> li
         rows.append({"trial_id": run["trial_id"], "path": path_name(out, inp), "output_channel": out,
                      "input_channel": inp, "magnitude": h["magnitude"], "phase_deg": h["phase_deg"],
                      "coherence": h["coherence"], "n_blocks": h["n_blocks"], "line_fraction": h["line_fraction"],
-                     "unit": path_unit(out, inp)})
+                     "unit": path_unit(out, inp), **pattern})
     return rows
 
 
@@ -94,7 +111,8 @@ def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", sc
                                    scheduler=scheduler, desc=STAGE) for r in res]
     cols = ["trial_id", "kind", "mode", "frequency_hz", "level", "participant", "input_amplitude_mm"]
     df = pd.DataFrame(rows, columns=["trial_id", "path", "output_channel", "input_channel", "magnitude",
-                                     "phase_deg", "coherence", "n_blocks", "line_fraction", "unit"])
+                                     "phase_deg", "coherence", "n_blocks", "line_fraction", "unit",
+                                     *PATTERN_COLUMNS])
     df = runs[cols].merge(df, on="trial_id", how="inner")
     write_table(df, out_dir / OUTPUT, provenance(STAGE, "transmissibility", sources, params))
     update_rejected(out_dir, STAGE, [])

@@ -258,3 +258,33 @@ def test_a_wrong_uncertain_parameter_is_named_by_the_calibration(ctx, skeleton):
     assert p["damping"]["low"] <= 1.4 <= p["damping"]["high"] or abs(p["damping"]["value"] - 1.4) < 0.02
     assert not p["tyre_stiffness"]["significant"] and not p["damping_front_rear"]["significant"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
+
+
+def test_measured_pad_pattern_drives_the_model(ctx):
+    """With the ETL's per-corner pad accelerations the model is driven by what the pads did: its
+    transmissibility equals the dynamics FRF of that pattern (output over the pattern's own pad pitch)."""
+    from pipeline.dynamics import frf
+    from pipeline.dynamics.assembly import pad_kinematics
+
+    f = np.array([1.5, 4.0, 9.0, 13.0])
+    sk = E.design(f, (80.0,), {"pitch": ("floor/pad_pitch", "floor_pitch/pad_pitch")})
+    pads = {"FL": 1.02, "FR": 0.99 * np.exp(0.02j), "RL": -1.0, "RR": -0.97}
+    w = 2 * np.pi * sk["frequency_hz"].to_numpy()
+    amp = sk["input_amplitude_mm"].to_numpy() / 1000.0
+    for c, v in pads.items():   # measured pad acceleration phasors, as the transmissibility stage writes them
+        a = -(w * w) * amp * v
+        sk[f"pad_accel_re_{c}_ms2"], sk[f"pad_accel_im_{c}_ms2"] = a.real, a.imag
+    prob = Problem(sk.assign(magnitude=1.0), "ballast:51")
+    asm = assemble(ctx.spec)
+    theta = pad_kinematics(asm.spec.geometry, pads)["pitch"] * -(2 * np.pi * f) ** 2
+    want = {"floor/pad_pitch": frf(asm, f, pads, "floor") / theta,
+            "floor_pitch/pad_pitch": frf(asm, f, pads, "floor_pitch") / theta}
+    d = prob.d
+    for path, H in want.items():
+        sel = (d["path"] == path).to_numpy()
+        np.testing.assert_allclose(prob.H_base[sel], H, rtol=1e-9)
+    # the nominal pattern gives a visibly different floor/pad_pitch (the floor is near a node in pitch)
+    nominal = Problem(sk.drop(columns=[c for c in sk.columns if c.startswith("pad_accel")]).assign(magnitude=1.0),
+                      "ballast:51")
+    sel = (d["path"] == "floor/pad_pitch").to_numpy()
+    assert np.abs(np.log(np.abs(prob.H_base[sel] / nominal.H_base[sel]))).max() > 0.01

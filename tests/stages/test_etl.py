@@ -69,6 +69,23 @@ def test_characterisation_transmissibility_matches_closed_form(processed):
     assert checked == 4 * 3 * 3  # 4 frequencies x 3 modes x 3 paths
 
 
+def test_measured_pad_pattern_is_each_pads_acceleration_phasor(processed):
+    """The toy rig's pads move exactly as commanded: |A_c| = w^2 a |pattern_c|, and the phase follows the
+    sign of the pattern (the carrier starts at t = 0, the steady window at the ramp)."""
+    from pipeline.simulate.toy import PATTERN
+
+    t = pd.read_parquet(processed / "transmissibility.parquet")
+    runs = pd.read_parquet(processed / "runs.parquet").set_index("trial_id")
+    for _, r in t[t["kind"] == "characterisation"].drop_duplicates("trial_id").iterrows():
+        w = 2 * np.pi * r["frequency_hz"]
+        a = runs.loc[r["trial_id"], "input_amplitude_mm"] / 1000.0
+        start = runs.loc[r["trial_id"], "ramp_s"]
+        for c in ("FL", "FR", "RL", "RR"):
+            got = r[f"pad_accel_re_{c}_ms2"] + 1j * r[f"pad_accel_im_{c}_ms2"]
+            want = -(w * w) * a * PATTERN[r["mode"]][c] * np.exp(1j * w * start)
+            assert abs(got - want) <= 0.01 * abs(want) + 0.02, (r["trial_id"], c, got, want)
+
+
 def test_seat_reaches_the_contract_targets(processed):
     r = pd.read_parquet(processed / "ratings.parquet")
     for _, row in r.iterrows():
