@@ -83,8 +83,11 @@ discrepancy: transmissibility
 	$(PY) -m pipeline discrepancy --raw $(RAW) --measured $(OUT)/transmissibility.parquet \
 		--out $(REPORTS)/discrepancy
 
+# The fast tests in parallel (one worker per core, a file per worker), then the slow ones (the hidden-effect
+# suite, the mixed-model recovery) in one process that prints their tables and runs its own workers.
 test: install
-	$(PY) -m pytest -q
+	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
+	$(PY) -m pytest -q -m slow -s
 
 bench: install
 	$(PY) bench/bench_etl.py
