@@ -71,10 +71,10 @@ def gap_figure(result: dict, out_png) -> Path:
     plt = _plt()
     bars = [("baseline (nominal)", result["baseline_gap"])]
     if result.get("calibration"):
-        bars.append(("baseline, uncertain parameters refitted", result["calibration"]["gap_after"]))
+        bars.append(("baseline, uncertain params refitted", result["calibration"]["gap_after"]))
     bars += [(f"+ {s['effect']}", s["gap_after"]) for s in result["steps"]]
     paths = sorted(result["baseline_gap"]["by_path"])
-    fig, ax = plt.subplots(figsize=(9, 4.2))
+    fig, ax = plt.subplots(figsize=(11, 4.2))
     w = 0.8 / len(bars)
     x = np.arange(len(paths))
     for i, (label, g) in enumerate(bars):
@@ -83,9 +83,9 @@ def gap_figure(result: dict, out_png) -> Path:
     ax.set_yscale("log")
     ax.set_xticks(x + 0.4 - w / 2, paths, rotation=40, ha="right", fontsize=7)
     ax.set_ylabel("gap: RMS ln(|H_meas| / |H_model|)")
-    ax.set_title(f"discrepancy workflow: {result['verdict'][:90]}", fontsize=8)
-    ax.legend(fontsize=7)
-    fig.tight_layout()
+    ax.set_title("discrepancy workflow: the gap per path after each step", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # beside the bars, not over them
+    fig.tight_layout(rect=(0, 0, 0.80, 1))
     return save(fig, out_png, dpi=90)
 
 
