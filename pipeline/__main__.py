@@ -119,7 +119,8 @@ def run_stages(args: argparse.Namespace) -> int:
             from pipeline.stages import discrepancy as discrepancy_stage
 
             discrepancy_stage.run_configured(args.out / discrepancy_stage.INPUT,
-                                             args.reports / discrepancy_stage.FOLDER, cfg, force=args.force)
+                                             args.reports / discrepancy_stage.FOLDER, cfg, force=args.force,
+                                             raw=args.raw)
         elif stage == "report":
             report.run(args.raw, args.out, args.reports, cfg, force=args.force, p20_ratings=args.p20_ratings)
     rejected = pd.read_parquet(args.out / REJECTED) if (args.out / REJECTED).exists() else pd.DataFrame()

@@ -39,7 +39,7 @@ def cmd_discrepancy(args) -> int:
 
     try:
         cfg = config_mod.load(args.raw) if args.raw is not None else config_mod.StudyConfig()
-        stage.run_configured(args.measured, args.out, cfg, force=args.force, occupant=args.occupant,
+        stage.run_configured(args.measured, args.out, cfg, force=args.force, raw=args.raw, occupant=args.occupant,
                              n_bootstrap=args.bootstrap, seed=args.seed, max_effects=args.max_effects,
                              all_rows=args.all_rows, figures=not args.no_figures)
     except InputError as e:

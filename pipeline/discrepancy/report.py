@@ -64,9 +64,12 @@ def residual_table(result: dict) -> pd.DataFrame:
     return t
 
 
-def gap_figure(result: dict, out_png) -> Path:
+SIMULATED_FOOTER = "SIMULATED DATA - not measurements of any car"
+
+
+def gap_figure(result: dict, out_png, simulated: bool = False) -> Path:
     """The gap per path (RMS ln-residual) of the baseline, the calibrated baseline and the final model."""
-    from pipeline.report.figures import _plt, save
+    from pipeline.report.figures import _plt, save, watermark
 
     plt = _plt()
     bars = [("baseline (nominal)", result["baseline_gap"])]
@@ -85,18 +88,22 @@ def gap_figure(result: dict, out_png) -> Path:
     ax.set_ylabel("gap: RMS ln(|H_meas| / |H_model|)")
     ax.set_title("discrepancy workflow: the gap per path after each step", fontsize=9)
     ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))   # beside the bars, not over them
-    fig.tight_layout(rect=(0, 0, 0.80, 1))
+    fig.tight_layout(rect=(0, 0.03 if simulated else 0, 0.80, 1))
+    if simulated:
+        watermark(fig, SIMULATED_FOOTER)
     return save(fig, out_png, dpi=90)
 
 
-def figures(result: dict, out_dir: Path, table: pd.DataFrame | None = None) -> list[str]:
-    """``figures/gap_by_path.png`` and one figure per (mode, path): measured, baseline, final, residuals."""
-    from pipeline.report.figures import _plt, save
+def figures(result: dict, out_dir: Path, table: pd.DataFrame | None = None, simulated: bool = False) -> list[str]:
+    """``figures/gap_by_path.png`` and one figure per (mode, path): measured, baseline, final, residuals.
+
+    ``simulated``: the measured data is simulated; every figure says so."""
+    from pipeline.report.figures import _plt, save, watermark
 
     plt = _plt()
     t = residual_table(result) if table is None else table
     fig_dir = Path(out_dir) / "figures"
-    written = [str(gap_figure(result, fig_dir / "gap_by_path.png"))]
+    written = [str(gap_figure(result, fig_dir / "gap_by_path.png", simulated))]
     for (mode, path), s in t.groupby(["mode", "path"]):
         fig, (ax, axr) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, gridspec_kw={"height_ratios": [2, 1]})
         for i, (amp, a) in enumerate(s.groupby("amp")):
@@ -114,13 +121,15 @@ def figures(result: dict, out_dir: Path, table: pd.DataFrame | None = None) -> l
         ax.legend(fontsize=6, ncol=2)
         axr.set_ylabel("ln(meas/model)")
         axr.set_xlabel("frequency (Hz)")
-        fig.tight_layout()
+        fig.tight_layout(rect=(0, 0.03 if simulated else 0, 1, 1))
+        if simulated:
+            watermark(fig, SIMULATED_FOOTER)
         written.append(str(save(fig, fig_dir / f"{mode}_{path.replace('/', '_re_')}.png", dpi=90)))
     return written
 
 
 def write(result: dict, out_dir, *, with_figures: bool = True, stage: str = "discrepancy", sources=(),
-          parameters=None, key: str | None = None) -> dict:
+          parameters=None, key: str | None = None, simulated: bool = False) -> dict:
     """Write effects.json, the residual tables and the figures; every file atomically.
 
     ``sources`` (path, sha256) and ``parameters`` go into the provenance of
@@ -145,9 +154,12 @@ def write(result: dict, out_dir, *, with_figures: bool = True, stage: str = "dis
     doc = to_json(result)
     files = ["effects.json", "residuals.csv", "residuals.parquet", "cells.csv"]
     if with_figures:
-        figs = figures(result, out, t)
+        figs = figures(result, out, t, simulated)
         files += [str(Path(f).relative_to(out)) for f in figs]
     doc["files"] = files
+    doc["simulated"] = bool(simulated)
+    if simulated:
+        doc["SIMULATED"] = SIMULATED_FOOTER
     doc["provenance"] = _clean(dict(prov, table="effects"))
     atomic_write_bytes(out / "effects.json", json.dumps(doc, indent=2).encode())
     return doc

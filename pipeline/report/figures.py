@@ -57,9 +57,16 @@ def _finish(fig, out_png, title: str, simulated: bool) -> Path:
     fig.suptitle(sub, fontsize=10, color="black")
     fig.tight_layout(rect=(0, 0, 1, 0.95 if "\n" in sub else 0.97))
     if simulated:
-        fig.text(0.5, 0.5, WATERMARK, fontsize=46, color="red", alpha=0.12, ha="center", va="center",
-                 rotation=25, weight="bold", zorder=100)
+        watermark(fig)
     return save(fig, out_png)
+
+
+def watermark(fig, footer: str | None = None) -> None:
+    """Mark a figure of simulated data: a large translucent SIMULATED DATA, and optionally a footer line."""
+    fig.text(0.5, 0.5, WATERMARK, fontsize=46, color="red", alpha=0.12, ha="center", va="center",
+             rotation=25, weight="bold", zorder=100)
+    if footer:
+        fig.text(0.01, 0.005, footer, fontsize=7, color="red", ha="left", va="bottom")
 
 
 def save(fig, out_png, dpi: int = DPI) -> Path:

@@ -52,8 +52,12 @@ def _current(effects: Path, key: str) -> bool:
 
 
 def run(measured: Path, dest: Path, *, occupant: str = "ballast:51", n_bootstrap: int = 19, seed: int = 0,
-        max_effects: int = 3, all_rows: bool = False, figures: bool = True, force: bool = False) -> dict:
+        max_effects: int = 3, all_rows: bool = False, figures: bool = True, force: bool = False,
+        simulated: bool = False) -> dict:
     """Write ``dest/effects.json`` and the rest; print the verdict and one summary line.
+
+    ``simulated``: the measurement is simulated (the raw folder's SIMULATED.txt): the figures and
+    effects.json say so.
 
     Returns ``{"skipped", "verdict", "effects"}``.  Bad input raises
     :class:`pipeline.errors.InputError` naming the file and the reason.
@@ -64,7 +68,7 @@ def run(measured: Path, dest: Path, *, occupant: str = "ballast:51", n_bootstrap
 
     measured, dest = Path(measured), Path(dest)
     params = {"occupant": occupant, "n_bootstrap": n_bootstrap, "seed": seed, "max_effects": max_effects,
-              "all_rows": all_rows, "figures": figures}
+              "all_rows": all_rows, "figures": figures, "simulated": simulated}
     table = read_measured(measured)
     sources = [{"path": measured.name, "sha256": sha256_file(measured)}]
     key = cache_key(STAGE, params, sources)
@@ -85,7 +89,8 @@ def run(measured: Path, dest: Path, *, occupant: str = "ballast:51", n_bootstrap
     # nothing is lost: rows the workflow cannot use (no positive finite magnitude) are counted
     result["rows"] = {"read": int(len(table)), "considered": int(len(considered)), "used": int(len(data)),
                       "dropped_no_positive_magnitude": int(len(considered) - len(data))}
-    doc = write(result, dest, with_figures=figures, stage=STAGE, sources=sources, parameters=params, key=key)
+    doc = write(result, dest, with_figures=figures, stage=STAGE, sources=sources, parameters=params, key=key,
+                simulated=simulated)
     print(verdict_text(result))
     summary_line(STAGE, rows_read=len(table), rows_used=len(data), rows_dropped=len(considered) - len(data),
                  effects_named=len(result["effects"]),
@@ -94,12 +99,18 @@ def run(measured: Path, dest: Path, *, occupant: str = "ballast:51", n_bootstrap
     return {"skipped": False, "verdict": doc["verdict"], "effects": doc["effects"]}
 
 
-def run_configured(measured: Path, dest: Path, config, *, force: bool = False, **overrides) -> dict:
-    """:func:`run` with the study's ``[discrepancy]`` settings (``pipeline.config``); ``overrides`` win."""
+def run_configured(measured: Path, dest: Path, config, *, force: bool = False, raw: Path | None = None,
+                   **overrides) -> dict:
+    """:func:`run` with the study's ``[discrepancy]`` settings (``pipeline.config``); ``overrides`` win.
+
+    ``raw``: the raw study folder, if known (a SIMULATED.txt there marks the outputs as simulated)."""
     d = config.discrepancy
     if not d.enabled and not overrides.pop("ignore_disabled", False):
         summary_line(STAGE, status=f"disabled in {config.source or 'study.toml'} ([discrepancy] enabled = false)")
         return {"skipped": True, "verdict": None, "effects": None}
-    settings = {"occupant": d.occupant, "n_bootstrap": d.bootstrap, "max_effects": d.max_effects}
+    from pipeline.stages.report import is_simulated
+
+    settings = {"occupant": d.occupant, "n_bootstrap": d.bootstrap, "max_effects": d.max_effects,
+                "simulated": is_simulated(raw)}
     settings.update({k: v for k, v in overrides.items() if v is not None})
     return run(measured, dest, force=force, **settings)

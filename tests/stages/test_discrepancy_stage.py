@@ -36,6 +36,11 @@ def test_stage_writes_caches_and_reports(measured, tmp_path, capsys):
     again = stage.run(measured, dest, n_bootstrap=2)
     assert again["skipped"] and again["verdict"] == first["verdict"]
     assert "up to date" in capsys.readouterr().out
+    # a simulated measurement is marked as such (effects.json, and the figures carry the watermark)
+    sim = stage.run(measured, tmp_path / "sim", n_bootstrap=2, simulated=True)
+    assert not sim["skipped"]
+    sdoc = json.loads((tmp_path / "sim" / "effects.json").read_text())
+    assert sdoc["simulated"] is True and "SIMULATED" in sdoc["SIMULATED"] and doc["simulated"] is False
     # the HTML report's section: verdict, steps, figures embedded and named by their files
     parts = discrepancy_section(tmp_path / "reports")
     html = "".join(parts)
