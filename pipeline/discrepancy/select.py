@@ -290,7 +290,7 @@ def _as_fit(prob: Problem, accepted) -> Fit:
     return fit(prob, accepted, None, max_nfev=1)
 
 
-def _calibration_tests(prob: Problem, accepted, settings: Settings) -> dict:
+def _calibration_tests(prob: Problem, accepted, settings: Settings, full: Fit) -> dict:
     """Which of the baseline's uncertain parameters are off nominal: a likelihood-ratio test per parameter.
 
     Each parameter is held at nominal and everything else refitted; the rise in
@@ -301,8 +301,7 @@ def _calibration_tests(prob: Problem, accepted, settings: Settings) -> dict:
     reported as ``parameter:<name>``.
     """
     cal_vals = dict(zip(accepted[0][0].params, accepted[0][1]))
-    full = fit(prob, accepted, None, max_nfev=1)
-    chi2_full = full.chi2
+    chi2_full = full.chi2   # ``full``: the final model as a Fit (:func:`_as_fit`)
     dof = prob.N - len(full.z)
     iv = [p for p in intervals(full, dof) if p["effect"] == CALIBRATION]
     # a residual above noise (an unexplained discrepancy) inflates every chi2 difference: scale by
@@ -361,6 +360,9 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         if fp["consistent_with_noise"]:
             break
         pool = [e for e in lib if e.name not in {a.name for a, _ in accepted}]
+        # the calibration alone may have bent the uncertain parameters towards a candidate's signature:
+        # each candidate is also screened against the nominal values, and the better screen kept
+        nominal = [(a, a.absent) if a.name == CALIBRATION else (a, v) for a, v in accepted]
         scored = []
         for e in pool:
             ok, why = fpmod.compatible(e, fp)
@@ -369,9 +371,6 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                 continue
             f = fit(prob, accepted, e, max_nfev=settings.max_nfev, joint=False)
             if cal is not None:
-                # the calibration alone may have bent the uncertain parameters towards this effect's
-                # signature; screen the candidate against the nominal values too and keep the better
-                nominal = [(a, a.absent) if a.name == CALIBRATION else (a, v) for a, v in accepted]
                 fn = fit(prob, nominal, e, max_nfev=settings.max_nfev, joint=False)
                 if fn.chi2 < f.chi2:
                     f = fn
@@ -467,7 +466,9 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         ff = fit(prob, accepted, None, max_nfev=settings.max_nfev)
         if ff.chi2 < float(np.sum((prob.r(accepted) / prob.sigma) ** 2)):
             accepted = ff.effects
-        calibration.update(_calibration_tests(prob, accepted, settings))
+    final_fit = _as_fit(prob, accepted) if accepted else None   # values, Jacobian: intervals of the final model
+    if cal is not None:
+        calibration.update(_calibration_tests(prob, accepted, settings, final_fit))
     r_fin = prob.r(accepted)
     final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
     named = [s["effect"] for s in steps] + (calibration["significant"] if calibration else [])
@@ -480,7 +481,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
             "calibration": calibration,
             "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected,
             "final_gap": gap_summary(prob.d, r_fin, prob.sigma), "noise": prob.noise.to_dict(),
-            "final_parameters": intervals(_as_fit(prob, accepted), prob.N) if accepted else [],
+            "final_parameters": intervals(final_fit, prob.N) if final_fit is not None else [],
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
             "fingerprints": fps, "peaks_baseline": peak_errors(prob.d, prob.H([])),
             "peaks_final": peak_errors(prob.d, prob.H(accepted)),
