@@ -1,5 +1,5 @@
 # The analysis as a DAG of make targets (cookiecutter-data-science style).
-# `make all` installs, makes a raw study if data/raw has no exports, runs every stage.
+# `make all` installs, simulates a study into data/raw only if RAW is not given and data/raw is empty, runs every stage.
 # `make test` runs the test suite. Each stage also skips itself when its inputs are unchanged.
 
 PYTHON   ?= python3
@@ -30,10 +30,14 @@ $(VENV)/.installed: pyproject.toml
 
 install: $(VENV)/.installed
 
-# Raw data is immutable: only written here, and only when there are no exports yet.
+# Raw data is immutable. Whether a SIMULATED study may be written is decided by the package (raw-status):
+# only into the default data/raw (RAW not given), only when it is missing or holds no file; a folder
+# named with RAW= is never written to. raw-status exits 2, naming the problem, for a folder it cannot use.
+RAW_DEFAULT := $(if $(filter file,$(origin RAW)),--default)
 raw: install
-	@if [ -z "$$(find $(RAW)/dynosoft -name '*.xml' -print -quit 2>/dev/null)" ]; then \
-		echo "$(RAW) has no Dynosoft exports: writing a SIMULATED study there ($(PARTICIPANTS) participants)"; \
+	@action=$$($(PY) -m pipeline raw-status --raw $(RAW) $(RAW_DEFAULT)) || exit $$?; \
+	if [ "$$action" = simulate ]; then \
+		echo "$(RAW) is empty: writing a SIMULATED study there ($(PARTICIPANTS) participants)"; \
 		$(PY) -m pipeline simulate-study --out $(RAW) --participants $(PARTICIPANTS) --seed $(SEED) $(if $(JOBS),--jobs $(JOBS)); \
 	fi
 
@@ -64,7 +68,8 @@ model-report: install
 P20 := data/interim/p20
 p20: raw
 	@if [ -f $(RAW)/SIMULATED.txt ] && [ ! -f $(RAW)/ratings/P20.csv ]; then \
-		if [ -z "$$(find $(P20)/raw/dynosoft -name '*.xml' -print -quit 2>/dev/null)" ]; then \
+		action=$$($(PY) -m pipeline raw-status --raw $(P20)/raw --default) || exit $$?; \
+		if [ "$$action" = simulate ]; then \
 			$(PY) -m pipeline simulate-study --out $(P20)/raw --participants 20 --select P20 --exposures-only --seed $(SEED) \
 				$(if $(JOBS),--jobs $(JOBS)) || exit 1; \
 		fi; \

@@ -4,25 +4,26 @@ One subcommand per stage (``extract``, ``metrics``, ``transmissibility``,
 ``ratings``, ``statistics``), ``all`` for every stage in order, ``check``
 (summary statistics against an expected file), the dynamics commands
 (``models``, ``modes``, ``frf``, ``model-report``), the simulated studies
-(``simulate-study``, and the closed-form ``toy-study`` fixture) and the
-model-measurement ``discrepancy`` workflow. Exit status: 0 on success,
-1 when ``--strict`` and something was rejected, 2 on a usage or input error.
+(``simulate-study``, the only command that writes a raw folder, and
+``raw-status``) and the model-measurement ``discrepancy`` workflow. Exit
+status: 0 on success, 1 when ``--strict`` and something was rejected, 2 on a
+usage or input error, 3 when an output could not be written.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from pathlib import Path
 
-import pandas as pd
 
 from pipeline import __version__, config as config_mod
-from pipeline.errors import InputError
-from pipeline.io.layout import discover
+from pipeline.errors import InputError, OutputError
+from pipeline.io.layout import discover, require_inputs, require_outside
 from pipeline.parallel import EXECUTORS
 from pipeline.stages import extract, metrics, ratings, report, statistics, transmissibility
-from pipeline.stages.common import REJECTED, summary
+from pipeline.stages.common import REJECTED, read_rejected, summary
 
 ETL_STAGES = ("extract", "metrics", "transmissibility", "ratings")
 ALL_STAGES = ETL_STAGES + ("statistics", "model-report", "discrepancy", "report")
@@ -64,11 +65,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--expected", type=Path, required=True, help="the expected summary.json")
     p.add_argument("--out", type=Path, default=Path("data/processed"), help="folder holding this run's summary.json")
     p.set_defaults(func=lambda a: statistics.check(a.out / "summary.json", a.expected))
-    p = sub.add_parser("toy-study", help="write a small SIMULATED study with analytically known answers")
-    p.add_argument("--out", type=Path, default=Path("data/raw"))
-    p.add_argument("--participants", type=int, default=2)
-    p.add_argument("--seed", type=int, default=1)
-    p.set_defaults(func=run_toy_study)
+    p = sub.add_parser("raw-status", help="what `make all` may do with a raw folder: read it, or simulate a study "
+                                          "into it (only the default folder, only when empty); exit 2 if unusable")
+    p.add_argument("--raw", type=Path, default=Path("data/raw"), help="raw study folder (read only)")
+    p.add_argument("--default", action="store_true",
+                   help="the folder is the project's default data/raw, not one the user named: a missing or "
+                        "empty one may then receive a SIMULATED study")
+    p.set_defaults(func=run_raw_status)
     from pipeline.discrepancy.cli import add_subcommands as discrepancy_commands
     from pipeline.dynamics.cli import add_subcommands as dynamics_commands
     from pipeline.simulate.cli import add_subcommands as simulate_commands
@@ -79,19 +82,21 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def run_toy_study(args: argparse.Namespace) -> int:
-    from pipeline.simulate.toy import BANNER, write_toy_study
+def run_raw_status(args: argparse.Namespace) -> int:
+    """Print ``study`` or ``simulate`` on stdout (what the Makefile reads) and why on stderr."""
+    from pipeline.io.layout import raw_status
 
-    if args.participants < 1:
-        raise InputError("--participants", "", "must be at least 1")
-    done = write_toy_study(args.out, participants=args.participants, seed=args.seed)
-    print(f"toy-study: {done['exports']} exports, {done['participants']} participants written to {args.out}")
-    print(BANNER)
+    status = raw_status(args.raw, default=args.default)
+    print(f"raw-status: {status.description}", file=sys.stderr)
+    print(status.action)
     return 0
 
 
 def run_stages(args: argparse.Namespace) -> int:
     layout = discover(args.raw)
+    # every problem of the layout before any work: no silent empty run, no hour of extract before it
+    require_inputs(layout, exports="extract" in args.stages, sheets="ratings" in args.stages)
+    require_outside(args.raw, out=args.out, reports=getattr(args, "reports", None))
     cfg = config_mod.load(args.raw)
     args.out.mkdir(parents=True, exist_ok=True)
     par = dict(jobs=args.jobs, executor=args.executor, scheduler=args.scheduler)
@@ -123,10 +128,11 @@ def run_stages(args: argparse.Namespace) -> int:
                                              raw=args.raw)
         elif stage == "report":
             report.run(args.raw, args.out, args.reports, cfg, force=args.force, p20_ratings=args.p20_ratings)
-    rejected = pd.read_parquet(args.out / REJECTED) if (args.out / REJECTED).exists() else pd.DataFrame()
+    rejected = read_rejected(args.out)
     if len(rejected):
         counts = rejected.groupby(["stage", "severity"]).size()
-        print("rejected.parquet: " + ", ".join(f"{s} {sev} {n}" for (s, sev), n in counts.items()))
+        print(f"{args.out / REJECTED}: " + ", ".join(f"{s} {sev} {n}" for (s, sev), n in counts.items())
+              + " (every reason is there)")
     if args.strict and len(rejected):
         print(f"--strict: {len(rejected)} rejected or reported inputs (see {args.out / REJECTED})", file=sys.stderr)
         return 1
@@ -134,15 +140,35 @@ def run_stages(args: argparse.Namespace) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    """Run one command; exit status 0 ok, 1 ``--strict`` with rejections (or a check that differs),
+    2 bad usage or input (named), 3 an output that could not be written (disk full, permission)."""
     try:
-        return int(args.func(args) or 0)
-    except InputError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
-    except FileNotFoundError as err:
-        print(f"error: {err}", file=sys.stderr)
-        return 2
+        args = build_parser().parse_args(argv)
+        try:
+            code = int(args.func(args) or 0)
+            sys.stdout.flush()  # a closed pipe is found here, inside the handler, not at interpreter exit
+            return code
+        except InputError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        except FileNotFoundError as err:
+            print(f"error: {err}", file=sys.stderr)
+            return 2
+        except BrokenPipeError:
+            raise
+        except OutputError as err:
+            print(f"error: {err} (the tables written before are intact)", file=sys.stderr)
+            return 3
+        except OSError as err:
+            what = f"{err.filename}: " if err.filename else ""
+            print(f"error: cannot write {what}{err.strerror or err} (the tables written before are intact)",
+                  file=sys.stderr)
+            return 3
+    except BrokenPipeError:
+        # the reader of our output went away (e.g. `| head`): stop quietly, as Unix tools do
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        return 141
 
 
 if __name__ == "__main__":

@@ -8,22 +8,35 @@ from pathlib import Path
 from pipeline.errors import InputError
 
 
+DEFAULT_PARTICIPANTS = 6
+TOY_PARTICIPANTS = 2
+
+
 def add_subcommands(subparsers) -> None:
     p = subparsers.add_parser("simulate-study",
                               help="write a SIMULATED raw study (truth car + psychophysics; see simulation_truth.json)")
-    p.add_argument("--out", type=Path, default=Path("data/raw"), help="raw folder to create (must hold no exports)")
-    p.add_argument("--participants", type=int, default=6, help="first N of the 24 participants (default 6)")
+    p.add_argument("--out", type=Path, default=Path("data/raw"),
+                   help="raw folder to create: must not exist or hold no file at all (raw data is never modified)")
+    p.add_argument("--participants", type=int, default=None,
+                   help=f"first N of the 24 participants (default {DEFAULT_PARTICIPANTS}; {TOY_PARTICIPANTS} with --toy)")
     p.add_argument("--seed", type=int, default=1)
     p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--select", default=None,
                    help="comma-separated participant ids to write (of the first N), e.g. P20 with --participants 20")
     p.add_argument("--exposures-only", action="store_true",
                    help="write no characterisation runs (e.g. for P20 alone beside Table 5.1)")
+    p.add_argument("--toy", action="store_true",
+                   help="the small closed-form toy study instead (two SDOFs; a test fixture, default 2 participants)")
     p.set_defaults(func=run_simulate_study)
 
 
 def run_simulate_study(args: argparse.Namespace) -> int:
+    if args.toy:
+        return run_toy_study(args)
     from pipeline.simulate.study import BANNER, write_study
+
+    if args.participants is None:
+        args.participants = DEFAULT_PARTICIPANTS
 
     if args.participants < 1 or args.participants > 24:
         raise InputError("--participants", "", f"must be between 1 and 24, got {args.participants}")
@@ -36,5 +49,17 @@ def run_simulate_study(args: argparse.Namespace) -> int:
           f"{done['participants']} participants, rating sheets and simulation_truth.json written to {args.out}")
     print(f"simulate-study: {done['seconds']:.1f} s, {done['runs_per_s']:.1f} runs/s, "
           f"{done['mb_per_s']:.1f} MB/s ({done['bytes'] / 1e6:.0f} MB)")
+    print(BANNER)
+    return 0
+
+
+def run_toy_study(args: argparse.Namespace) -> int:
+    from pipeline.simulate.toy import BANNER, write_toy_study
+
+    n = TOY_PARTICIPANTS if args.participants is None else args.participants
+    if n < 1:
+        raise InputError("--participants", "", "must be at least 1")
+    done = write_toy_study(args.out, participants=n, seed=args.seed)
+    print(f"simulate-study --toy: {done['exports']} exports, {done['participants']} participants written to {args.out}")
     print(BANNER)
     return 0

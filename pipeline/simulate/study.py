@@ -1,7 +1,7 @@
 """A SIMULATED four-post-rig study: raw Dynosoft exports and rating sheets from documented physics.
 
 The original study's raw data is not public.  :func:`write_study` writes the
-raw folder the pipeline reads (``shared/formats/``): ``dynosoft/characterisation/*.xml``
+raw folder the pipeline reads (``docs/formats/``): ``dynosoft/characterisation/*.xml``
 (empty car with a 51 kg bag on the driver's seat; heave, pitch, roll and
 pitch-roll; 0.25-20 Hz step 0.25; 10 s with 2 s fades; 80 mm/s peak pad
 velocity, capped by the stroke), ``dynosoft/<participant>/*.xml`` (the
@@ -51,6 +51,7 @@ import numpy as np
 from pipeline import __version__
 from pipeline.dynamics import assemble
 from pipeline.errors import InputError
+from pipeline.io.layout import new_raw_folder
 from pipeline.io.dynosoft import G, make_export, standard_channel_specs, write_export
 
 from . import psychophysics as psy
@@ -328,16 +329,19 @@ def write_study(out: str | Path, participants: int = 6, seed: int = 1, *,
     (``None``: all cores); the output does not depend on it.  ``select``: write
     only these of the first ``participants`` (each person's files depend only on
     the seed and the person, so P20 alone is the P20 of the full study).  Refuses a
-    folder that already holds exports (raw data is immutable).
+    folder that holds any file (raw data is immutable: ``pipeline.io.layout.claim_for_writing``).
     """
+    with new_raw_folder(out) as staging:
+        return _write_study(staging, participants, seed, characterisation_hz, characterisation_modes,
+                            exposure_frequencies, levels, friction, truth_params, jobs, select)
+
+
+def _write_study(out: Path, participants, seed, characterisation_hz, characterisation_modes, exposure_frequencies,
+                 levels, friction, truth_params, jobs, select) -> dict:
     from pipeline.parallel import map_items
 
     t0 = time.perf_counter()
-    out = Path(out)
     dyn = out / "dynosoft"
-    if dyn.exists() and any(dyn.rglob("*.xml")):
-        raise InputError(str(out), "dynosoft/", "already holds Dynosoft exports; raw data is immutable: "
-                         "choose an empty folder or remove this one first")
     params = json.loads(json.dumps(dict(truth_params) if truth_params is not None else load_truth_params()))
     pp = psy.load_params()
     gains = actuator_gains(seed, params)

@@ -29,6 +29,7 @@ from pathlib import Path
 
 import numpy as np
 
+from pipeline.io.layout import new_raw_folder
 from pipeline.io.dynosoft import CORNERS, G, make_export, standard_channel_specs, write_export
 from pipeline.signal.kinematics import plane_fit
 
@@ -117,8 +118,16 @@ def write_toy_study(out: str | Path, participants: int = 2, seed: int = 1,
                     frequencies: dict[str, tuple[float, ...]] | None = None,
                     exposure_s: float = 8.0, ramp_s: float = 1.0,
                     characterisation_hz: tuple[float, ...] = (1.0, 2.0, 4.0, 8.0)) -> dict:
-    """Write a raw study folder (contract layout) and return what was written."""
-    out = Path(out)
+    """Write a raw study folder (contract layout) and return what was written.
+
+    Only into a folder that does not exist or holds no file, complete or not at all
+    (``pipeline.io.layout.new_raw_folder``).
+    """
+    with new_raw_folder(out) as staging:
+        return _write_toy_study(staging, participants, seed, frequencies, exposure_s, ramp_s, characterisation_hz)
+
+
+def _write_toy_study(out: Path, participants, seed, frequencies, exposure_s, ramp_s, characterisation_hz) -> dict:
     rng = np.random.default_rng(seed)
     freqs = frequencies or {"heave": (2.0, 4.0, 8.0), "pitch": (3.0, 6.0), "roll": (2.0, 5.0)}
     (out / "dynosoft").mkdir(parents=True, exist_ok=True)

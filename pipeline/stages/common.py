@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import sys
+from contextlib import contextmanager
 from dataclasses import asdict
 from pathlib import Path
 from typing import Callable, Iterable
@@ -19,12 +20,13 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from pipeline.errors import InputError, Rejection
+from pipeline.errors import InputError, OutputError, Rejection
 from pipeline.signal.kinematics import pad_motion_operator, plane_motion_operator
 from pipeline.tables import provenance, read_provenance, write_table
 
 REJECTED = "rejected.parquet"
-REJECTED_COLUMNS = ["source", "location", "stage", "reason", "severity"]
+REJECTED_COLUMNS = ["source", "location", "stage", "reason", "severity", "trial_id"]
+SHOWN_REASONS = 5  # how many reasons a stage prints on the console; the rest are in rejected.parquet
 
 
 def rejection_rows(items: Iterable[Rejection | InputError], stage: str, severity: str = "rejected",
@@ -40,17 +42,62 @@ def rejection_rows(items: Iterable[Rejection | InputError], stage: str, severity
     return rows
 
 
-def update_rejected(out_dir: Path, stage: str, rows: list[dict]) -> pd.DataFrame:
-    """Replace this stage's rows in ``rejected.parquet`` (atomically)."""
+def read_rejected(out_dir: Path) -> pd.DataFrame:
+    """``rejected.parquet`` of ``out_dir`` (empty, with its columns, when there is none yet)."""
     path = Path(out_dir) / REJECTED
-    old = pd.read_parquet(path) if path.exists() else pd.DataFrame(columns=REJECTED_COLUMNS)
+    table = pd.read_parquet(path) if path.exists() else pd.DataFrame(columns=REJECTED_COLUMNS)
+    for c in REJECTED_COLUMNS:  # a table from before a column was added
+        if c not in table.columns:
+            table[c] = ""
+    return table[REJECTED_COLUMNS]
+
+
+def update_rejected(out_dir: Path, stage: str, rows: list[dict], announce: bool = True) -> pd.DataFrame:
+    """Replace this stage's rows in ``rejected.parquet`` (atomically) and say the first reasons on the console."""
+    path = Path(out_dir) / REJECTED
+    old = read_rejected(out_dir)
     old = old[old["stage"] != stage]
-    new = pd.DataFrame(rows, columns=REJECTED_COLUMNS)
+    new = pd.DataFrame(rows, columns=REJECTED_COLUMNS).fillna({"trial_id": ""})
     table = pd.concat([old, new], ignore_index=True) if len(old) else new
     table = table.astype({c: "string" for c in REJECTED_COLUMNS}).sort_values(
         ["stage", "source", "location"], kind="stable").reset_index(drop=True)
     write_table(table, path, provenance("rejected", "rejected", [], {"last_stage": stage}))
+    if announce:
+        say_reasons(stage, new, path)
     return table
+
+
+def say_reasons(stage: str, rows: pd.DataFrame, path: Path, shown: int = SHOWN_REASONS) -> None:
+    """Print a stage's first rejections and reports (file, where, why) and where the rest are, on stderr."""
+    if not len(rows):
+        return
+    for severity in ("rejected", "reported"):
+        sel = rows[rows["severity"] == severity]
+        if not len(sel):
+            continue
+        print(f"{stage}: {len(sel)} {severity}" + (f" (the first {shown}):" if len(sel) > shown else ":"),
+              file=sys.stderr)
+        for r in sel.head(shown).itertuples():
+            where = f"{r.source}: {r.location}" if r.location else f"{r.source}"
+            print(f"  {where}: {r.reason}", file=sys.stderr)
+    print(f"  every reason: {path} (and the report's Counts section, index.html#counts)", file=sys.stderr,
+          flush=True)
+
+
+def stage_rejections(out_dir: Path, stage: str) -> dict[str, int]:
+    """How many rows of ``rejected.parquet`` a stage left, by severity (for a stage that is up to date)."""
+    table = read_rejected(out_dir)
+    sel = table[table["stage"] == stage]
+    return {s: int((sel["severity"] == s).sum()) for s in ("rejected", "reported")}
+
+
+@contextmanager
+def writing(path: Path):
+    """Turn an OSError while writing ``path`` (disk full, permission) into :class:`OutputError`."""
+    try:
+        yield
+    except OSError as err:
+        raise OutputError(str(path), err.strerror or str(err)) from err
 
 
 def summary(stage: str, **counts) -> str:
