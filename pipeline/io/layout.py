@@ -176,7 +176,7 @@ def claim_for_writing(out: str | Path) -> Path:
     there = files_under(out) if out.exists() else []
     if there:
         raise InputError(str(out), "", f"is not empty ({len(there)} file(s): {listing(there, out)}); raw data is "
-                         "never modified: a study is written only into a folder that does not exist or is "
+                         "immutable (never modified): a study is written only into a folder that does not exist or is "
                          "completely empty")
     return out
 
