@@ -1,6 +1,6 @@
 """Dynosoft MX XML exports, format 1.x: safe reader, writer and constructor.
 
-The contract is ``shared/formats/dynosoft-xml.md`` ("Dynosoft MX XML export,
+The contract is ``docs/formats/dynosoft-xml.md`` ("Dynosoft MX XML export,
 version 1.0"). :func:`parse_export` accepts every file that follows it and
 refuses every one that does not with :class:`pipeline.errors.InputError`
 naming the file, the element path (``Channels/Channel[@name='A1']/Samples``,

@@ -1,14 +1,14 @@
 """Figures of the SIMULATED study next to the thesis (matplotlib, Agg).
 
 - :func:`plot_p20_vs_thesis`: the simulated P20's ratings against seat RMS
-  next to Table 5.1 (``shared/data/thesis_table_5_1_P20.csv``), per mode and
+  next to Table 5.1 (package data ``pipeline/reference/thesis_table_5_1_P20.csv``), per mode and
   frequency (4, 5, 6 Hz).
 - :func:`plot_transmissibility_vs_model`: the measured (simulated)
   characterisation transmissibilities from ``transmissibility.parquet`` -
   floor/pad and seat/floor in heave, floor pitch/pad pitch and floor roll/pad
   roll - next to the thesis's 10-DOF model (``integrated_10dof`` with the
   51 kg ballast) computed by :mod:`pipeline.dynamics`, with the thesis's
-  measured resonances (``thesis_measured_resonances.csv``) marked, so that a
+  measured resonances (``pipeline/dynamics/params/thesis_reference.toml``) marked, so that a
   reader sees at once where model and "measurement" disagree.
 
 Both figures are labelled SIMULATED.
@@ -21,11 +21,11 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline import reference
 from pipeline.report.figures import _plt, save
 
-SHARED = Path(__file__).resolve().parents[3] / "shared" / "data"
-TABLE_5_1 = SHARED / "thesis_table_5_1_P20.csv"
-RESONANCES = SHARED / "thesis_measured_resonances.csv"
+TABLE_5_1 = reference.path("thesis_table_5_1_P20.csv")  # package data (Table 5.1)
+RESONANCES = None  # None: the thesis's measured resonances, pipeline.reference.measured_resonances()
 
 
 
@@ -85,7 +85,10 @@ def plot_transmissibility_vs_model(transmissibility_parquet, out_png, occupant: 
     t = t[t["kind"] == "characterisation"]
     asm = assemble(build_model("integrated_10dof", occupant=occupant))
     f = np.arange(0.25, 20.001, 0.05)
-    res = pd.read_csv(resonances_csv) if Path(resonances_csv).exists() else pd.DataFrame()
+    if resonances_csv is None:
+        res = reference.measured_resonances()
+    else:
+        res = pd.read_csv(resonances_csv) if Path(resonances_csv).exists() else pd.DataFrame()
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
     for ax, (mode, path, title) in zip(axes.flat, PANELS):
         out, ref = resolve_path(path, mode, asm.outputs)

@@ -1,7 +1,7 @@
 """The SIMULATED "truth" car: the thesis's 10-DOF model plus physics it lacks.
 
-The measured car is not the textbook model (``shared/docs/study.md``,
-``thesis_measured_resonances.csv``).  The truth car is the
+The measured car is not the textbook model (the thesis's measured resonances,
+``measured_resonances`` in ``pipeline/dynamics/params/thesis_reference.toml``).  The truth car is the
 ``integrated_10dof`` model of :mod:`pipeline.dynamics` (same occupant models:
 ``'ballast:51'`` for the characterisation, a weight-scaled 3-DOF human for
 the exposures) with these documented changes, parameters in

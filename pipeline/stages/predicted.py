@@ -1,8 +1,8 @@
 """Stage ``predicted``: discomfort_curves.parquet -> predicted_dci.parquet (thesis 7.3.1, Tables 7.2-7.4).
 
 Reads the measured discomfort curves (stage ``statistics``) and the thesis's
-Tables 7.2-7.4 (``../shared/data/thesis_tables_7_2_to_7_4_predicted_dci.csv``,
-optional), computes :func:`pipeline.stats.predicted.predicted_dci` (the
+Tables 7.2-7.4 (package data ``pipeline/reference/thesis_tables_7_2_to_7_4_predicted_dci.csv``;
+another file may be given), computes :func:`pipeline.stats.predicted.predicted_dci` (the
 integrated 10-DOF model's seat response to the thesis's road input, read
 through our curves) and writes ``predicted_dci.parquet`` with provenance. Skipped
 when the table carries the cache key of the same inputs and settings. The
@@ -15,6 +15,7 @@ from pathlib import Path
 
 import pandas as pd
 
+from pipeline import reference
 from pipeline.errors import InputError
 from pipeline.stages.common import summary as summary_line
 from pipeline.stats import predicted as pred
@@ -39,7 +40,9 @@ def run(out_dir: Path, reports_dir: Path | None = None, config=None, *, force: b
     thesis_csv = Path(thesis_csv) if thesis_csv is not None else pred.THESIS_CSV
     sources = [{"path": INPUT, "sha256": sha256_file(src)}]
     if thesis_csv.exists():
-        sources.append({"path": f"shared/data/{thesis_csv.name}", "sha256": sha256_file(thesis_csv)})
+        packaged = thesis_csv.resolve() == pred.THESIS_CSV.resolve()
+        sources.append({"path": reference.name(pred.THESIS_FILE) if packaged else str(thesis_csv),
+                        "sha256": sha256_file(thesis_csv)})
     params = {"model": pred.MODEL, "occupant": pred.OCCUPANT, "output": pred.OUTPUT,
               "road_input_ms2": dict(pred.ROAD_INPUT_MS2),
               "road_input_definition": "RMS vertical acceleration at each pad, rig pattern of the mode",

@@ -18,7 +18,7 @@ reference point, ``seat_rms_ms2`` (m/s^2), also for pitch and roll; so do we.
   figures (Figures 5.10 to 5.12, 5.19 to 5.21, 5.26 to 5.28).
 
 Ratings are on the contract's 1-5 scale with half steps; in-between answers
-reach 0.5 and 5.5 (``../shared/formats/rating-sheets.md``).
+reach 0.5 and 5.5 (``docs/formats/rating-sheets.md``).
 """
 
 from __future__ import annotations

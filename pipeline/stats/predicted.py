@@ -54,11 +54,14 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
+from pipeline import reference
+
 ROAD_INPUT_MS2 = {"heave": 1.0, "pitch": 0.63, "roll": 0.63}  # RMS vertical acceleration at each pad, m/s^2
 MODEL = "integrated_10dof"
 OCCUPANT = "human"
 OUTPUT = "seat"
-THESIS_CSV = Path(__file__).resolve().parents[3] / "shared" / "data" / "thesis_tables_7_2_to_7_4_predicted_dci.csv"
+THESIS_FILE = "thesis_tables_7_2_to_7_4_predicted_dci.csv"  # package data, pipeline/reference/ (Tables 7.2-7.4)
+THESIS_CSV = reference.path(THESIS_FILE)
 
 PREDICTED_COLUMNS = [
     "mode", "frequency_hz", "road_input_ms2", "predicted_seat_rms_ms2", "predicted_dci", "extrapolated",

@@ -1,13 +1,18 @@
 """The thesis's numbers as tests, with the issue's tolerances, and the report files."""
 
-from pathlib import Path
-
 import pandas as pd
 import pytest
 
+from pipeline import reference
 from pipeline.dynamics.compare import compare_with_measurements, compare_with_thesis, load_reference, write_report
 
-SHARED = Path("/work/shared/data")
+# Typed from the thesis: Table 3.3 (7-DOF undamped natural frequencies, Hz) and section 3.4.1 (4-DOF).
+TABLE_3_3 = {"pitch": 1.76, "roll": 2.41, "heave": 2.19, "front_left_hub": 19.21, "front_right_hub": 19.22,
+             "rear_left_hub": 17.69, "rear_right_hub": 17.67}
+SECTION_3_4_1 = {"pitch": 1.87, "heave": 2.21, "front_left_hub": 19.22, "rear_left_hub": 17.65}
+# Measured peaks quoted in the text of section 3.5 (Figures 3.15 and 3.18): (frequency Hz, transmissibility).
+FIGURE_3_15 = [(9.0, 2.74), (11.0, 3.24)]
+FIGURE_3_18 = [(2.0, 1.57), (13.0, 0.55)]
 
 
 @pytest.fixture(scope="module")
@@ -74,17 +79,27 @@ def test_every_large_difference_is_explained(table):
     assert not (table["explanation"] == "UNEXPLAINED").any()
 
 
-@pytest.mark.skipif(not (SHARED / "thesis_natural_frequencies.csv").exists(), reason="shared data not present")
-def test_packaged_reference_equals_shared_csv():
+def test_packaged_reference_holds_the_thesis_numbers(tmp_path):
     ref = load_reference()
-    csv = pd.read_csv(SHARED / "thesis_natural_frequencies.csv")
-    pd.testing.assert_frame_equal(ref["natural_frequencies"][csv.columns].reset_index(drop=True), csv,
-                                  check_dtype=False)
-    meas = pd.read_csv(SHARED / "thesis_measured_resonances.csv")
-    pd.testing.assert_frame_equal(ref["measured_resonances"][meas.columns].reset_index(drop=True), meas,
-                                  check_dtype=False)
-    # reading the shared CSV directly gives the same comparison
-    assert compare_with_thesis(SHARED / "thesis_natural_frequencies.csv")["ours"].notna().all()
+    nat = ref["natural_frequencies"]
+    assert len(nat) == 17 and list(nat.columns[:4]) == ["model", "mode", "frequency_hz", "source"]
+    for model, printed in (("full_car_7dof", TABLE_3_3), ("half_car_4dof", SECTION_3_4_1)):
+        ours = nat[nat["model"] == model].set_index("mode")["frequency_hz"].to_dict()
+        assert ours == printed, model
+    assert (nat.loc[nat["model"] == "full_car_7dof", "source"] == "Table 3.3").all()
+    meas = ref["measured_resonances"]
+    assert len(meas) == 20
+    for quantity, mode, peaks in (("seat_re_floor", "heave", FIGURE_3_15),
+                                  ("floor_angular_re_pad_angular", "pitch", FIGURE_3_18)):
+        rows = meas[(meas["quantity"] == quantity) & (meas["mode"] == mode)]
+        assert list(zip(rows["frequency_hz"], rows["transmissibility"])) == peaks
+    # pipeline.reference reads the same, single copy
+    pd.testing.assert_frame_equal(reference.natural_frequencies(), nat)
+    pd.testing.assert_frame_equal(reference.measured_resonances(), meas)
+    # a CSV with the table's columns replaces the packaged natural frequencies and gives the same comparison
+    csv = tmp_path / "natural_frequencies.csv"
+    nat.to_csv(csv, index=False)
+    pd.testing.assert_frame_equal(compare_with_thesis(csv), compare_with_thesis())
 
 
 def test_measured_body_bounce_near_model_heave():

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from pipeline import reference
 from pipeline.dynamics import MODELS, assemble, build_model, natural_modes, solve_roll_inertia
 from pipeline.dynamics.models import default_params_path, model_catalogue
 
@@ -101,17 +102,16 @@ def test_parameter_file_documents_choices_and_deviations():
     assert "vehicle.full_car.roll_inertia" in data["chosen"]
     assert "vehicle.half_car.pitch_inertia" in data["deviations"]
     assert data["printed"]["vehicle.half_car.pitch_inertia"] == 1170.0
-    shared = Path("/work/shared/data/thesis_parameters.toml")
-    if shared.exists():  # every printed value we keep equals the thesis file's
-        thesis = tomllib.loads(shared.read_text())
-        assert thesis["vehicle"]["bmw_mini_full_car"]["sprung_mass"] == data["vehicle"]["full_car"]["sprung_mass"]
-        assert thesis["human"]["proposed_3dof"] == data["human"]["proposed_3dof"]
-        assert thesis["human"]["boileau_rakheja_6dof"] == data["human"]["boileau_rakheja_6dof"]
-        half = dict(thesis["vehicle"]["bmw_mini_half_car"])
-        assert half.pop("pitch_inertia") == data["printed"]["vehicle.half_car.pitch_inertia"]
-        assert all(data["vehicle"]["half_car"][k] == v for k, v in half.items())
-        full = {k: v for k, v in thesis["vehicle"]["bmw_mini_full_car"].items() if k != "roll_inertia"}
-        assert all(data["vehicle"]["full_car"][k] == v for k, v in full.items())
+    # every printed value we keep equals the thesis's, as transcribed in the package's reference copy
+    thesis = reference.read_toml("thesis_parameters.toml")
+    assert thesis["vehicle"]["bmw_mini_full_car"]["sprung_mass"] == data["vehicle"]["full_car"]["sprung_mass"]
+    assert thesis["human"]["proposed_3dof"] == data["human"]["proposed_3dof"]
+    assert thesis["human"]["boileau_rakheja_6dof"] == data["human"]["boileau_rakheja_6dof"]
+    half = dict(thesis["vehicle"]["bmw_mini_half_car"])
+    assert half.pop("pitch_inertia") == data["printed"]["vehicle.half_car.pitch_inertia"]
+    assert all(data["vehicle"]["half_car"][k] == v for k, v in half.items())
+    full = {k: v for k, v in thesis["vehicle"]["bmw_mini_full_car"].items() if k != "roll_inertia"}
+    assert all(data["vehicle"]["full_car"][k] == v for k, v in full.items())
 
 
 def test_catalogue_lists_sources():

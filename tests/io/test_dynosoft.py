@@ -1,4 +1,4 @@
-"""Tests of pipeline/io/dynosoft.py against the contract shared/formats/dynosoft-xml.md."""
+"""Tests of pipeline/io/dynosoft.py against the contract docs/formats/dynosoft-xml.md."""
 
 from __future__ import annotations
 
@@ -18,8 +18,7 @@ from pipeline.errors import InputError
 from pipeline.io import dynosoft as ds
 from pipeline.io.dynosoft import G, make_export, parse_export, read_export, standard_channel_specs, write_export
 
-SHARED = Path(__file__).resolve().parents[2].parent / "shared"
-EXAMPLE = SHARED / "formats" / "examples" / "short-heave-5Hz.xml"
+EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "formats" / "examples" / "short-heave-5Hz.xml"
 EX_BYTES = EXAMPLE.read_bytes()
 SRC = "case-file.xml"
 TEXT_CH, B64_CH = "FL_PAD_ACC", "A1"

@@ -1,14 +1,18 @@
-"""The participant table against shared/formats/rating-sheets.md (v1.0)."""
+"""The participant table against docs/formats/rating-sheets.md (v1.0)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 import openpyxl
 import pytest
 
+from pipeline import reference
 from pipeline.errors import InputError
 from pipeline.io.participants import PARTICIPANT_COLUMNS, read_participants
 
-SHARED = "/work/shared/data/participants.csv"
+TABLE_4_5 = str(reference.path("participants.csv"))  # the thesis's 24 participants, package data
+EXAMPLE = Path(__file__).resolve().parents[2] / "docs" / "formats" / "examples" / "participants.csv"
 HEADER = ",".join(PARTICIPANT_COLUMNS)
 
 
@@ -17,17 +21,27 @@ def write(path, *lines, header=HEADER):
     return path
 
 
-def test_shared_table_reads_cleanly():
-    df, errors = read_participants(SHARED)
+def test_table_4_5_reads_cleanly():
+    df, errors = read_participants(TABLE_4_5)
     assert errors == []
     assert len(df) == 24
     assert df["participant"].tolist() == [f"P{i}" for i in range(1, 25)]
     assert df["sex"].value_counts().to_dict() == {"M": 18, "F": 6}
     p20 = df.set_index("participant").loc["P20"]
     assert (p20["sex"], p20["weight_kg"], p20["height_m"], p20["age_years"]) == ("M", 75.0, 1.72, 36.0)
-    assert df.loc[0, "source_row"] == 2 and df.loc[0, "source_file"] == SHARED
+    assert df.loc[0, "source_row"] == 2 and df.loc[0, "source_file"] == TABLE_4_5
     for c in ("weight_kg", "height_m", "age_years"):
         assert df[c].dtype == float
+
+
+def test_docs_example_table_reads_cleanly():
+    """docs/formats/examples/participants.csv: accepted, and its rows are Table 4.5's."""
+    df, errors = read_participants(EXAMPLE)
+    assert errors == [] and df["participant"].tolist() == ["P1", "P2", "P20"]
+    table, _ = read_participants(TABLE_4_5)
+    cols = list(PARTICIPANT_COLUMNS)
+    expected = table.set_index("participant").loc[df["participant"], cols[1:]].reset_index()
+    assert df[cols].equals(expected[cols])
 
 
 def test_lowercase_sex_upper_cased(tmp_path):

@@ -19,7 +19,7 @@ from pipeline.simulate.truth import CORNERS, linearise, truth_spec
 
 from .conftest import SMALL
 
-# The contract's target magnitudes (shared/formats/rating-sheets.md), typed here, not imported.
+# The contract's target magnitudes (docs/formats/rating-sheets.md), typed here, not imported.
 TARGETS = {"heave": {1: 0.10, 2: 0.25, 3: 0.40, 4: 0.63, 5: 1.00},
            "pitch": {1: 0.10, 2: 0.16, 3: 0.25, 4: 0.40, 5: 0.63},
            "roll": {1: 0.10, 2: 0.16, 3: 0.25, 4: 0.40, 5: 0.63}}
@@ -185,11 +185,9 @@ def test_cells_beyond_limits_absent_from_exports_and_sheets(small_study):
 
 def test_p20_resembles_table_5_1(small_study):
     """Loose calibration check: mean |simulated - Table 5.1| < 0.75 rating points over the cells both have."""
-    from pipeline.report.simulation import TABLE_5_1
+    from pipeline import reference
 
-    if not TABLE_5_1.exists():
-        pytest.skip(f"shared Table 5.1 not present at {TABLE_5_1}")
-    thesis = pd.read_csv(TABLE_5_1)
+    thesis = reference.read_csv("thesis_table_5_1_P20.csv")
     r = pd.read_parquet(small_study["out"] / "ratings.parquet")
     r = r[r["participant"] == "P20"]
     j = thesis.merge(r, on=["mode", "frequency_hz", "level"], suffixes=("_thesis", "_sim"))

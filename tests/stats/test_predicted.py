@@ -6,6 +6,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from pipeline import reference
 from pipeline.stats import predicted as P
 
 
@@ -109,8 +110,28 @@ def test_seat_response_is_the_model_transmissibility_times_the_road_input():
 
 
 def test_thesis_table_is_read():
+    """Tables 7.2-7.4 are package data: always there."""
     th = P.read_thesis()
-    if th is None:
-        pytest.skip(f"thesis table not found at {P.THESIS_CSV}")
+    assert th is not None and P.THESIS_CSV == reference.path(P.THESIS_FILE)
     assert set(th["mode"]) == {"heave", "pitch", "roll"}
     assert len(th) == 15 + 13 + 13
+    # a few cells typed from the thesis: Table 7.2 heave 1 Hz, Table 7.3 pitch 8 Hz, Table 7.4 roll 3 Hz
+    cells = th.set_index(["mode", "frequency_hz"])[["seat_rms_ms2", "dci"]]
+    assert cells.loc[("heave", 1)].tolist() == [1.2, 3.8]
+    assert cells.loc[("pitch", 8)].tolist() == [0.1, 0.6]
+    assert cells.loc[("roll", 3)].tolist() == [0.4, 4.3]
+
+
+def test_stage_uses_the_packaged_thesis_table(tmp_path):
+    """Stage ``predicted`` fills the thesis columns from package data and records its package-relative name."""
+    from pipeline.stages import predicted as stage
+    from pipeline.tables import read_provenance
+
+    pd.concat([_curves("heave", 4.0), _curves("roll", 5.0)], ignore_index=True).to_parquet(
+        tmp_path / "discomfort_curves.parquet")
+    stage.run(tmp_path)
+    t = pd.read_parquet(tmp_path / "predicted_dci.parquet").set_index(["mode", "frequency_hz"])
+    assert t.loc[("heave", 4.0), ["thesis_seat_rms_ms2", "thesis_dci"]].tolist() == [0.8, 4.4]  # Table 7.2
+    assert t.loc[("roll", 5.0), ["thesis_seat_rms_ms2", "thesis_dci"]].tolist() == [0.2, 2.1]  # Table 7.4
+    paths = [s["path"] for s in read_provenance(tmp_path / "predicted_dci.parquet")["sources"]]
+    assert paths == ["discomfort_curves.parquet", "pipeline/reference/thesis_tables_7_2_to_7_4_predicted_dci.csv"]
