@@ -1,4 +1,4 @@
-"""The participant table (``participants.csv``, ``shared/formats/rating-sheets.md``).
+"""The participant table (``participants.csv``, ``docs/formats/rating-sheets.md``).
 
 Columns :data:`PARTICIPANT_COLUMNS` in any order, extra columns kept. Each row
 is checked against plausible bounds; a bad row is left out with an
@@ -49,7 +49,7 @@ def _check(col: str, value: Any) -> Any:
     return f
 
 
-def read_participants(path: str | Path) -> tuple[pd.DataFrame, list[InputError]]:
+def read_participants(path: str | Path, source: str | None = None) -> tuple[pd.DataFrame, list[InputError]]:
     """Read and validate the participant table; return ``(frame, row_errors)``.
 
     Frame columns: :data:`OUTPUT_COLUMNS` (``sex`` upper-cased; weight, height
@@ -57,10 +57,10 @@ def read_participants(path: str | Path) -> tuple[pd.DataFrame, list[InputError]]
     extra columns as text. Rules: id non-empty and unique (every copy of a
     repeated id is left out, each error naming the other rows), sex M/F in any
     case, ``20 < weight_kg < 300``, ``1.0 < height_m < 2.5``,
-    ``10 < age_years < 110``.
+    ``10 < age_years < 110``. ``source``: the table's name in the errors (default: ``path`` as given).
     """
     checks = {col: functools.partial(_check, col) for col in PARTICIPANT_COLUMNS}
-    src, names, rows, errors = checked_rows(path, PARTICIPANT_COLUMNS, checks, OUTPUT_COLUMNS)
+    src, names, rows, errors = checked_rows(path, PARTICIPANT_COLUMNS, checks, OUTPUT_COLUMNS, source)
     records = [dict(rec, source_file=src, source_row=n) for n, rec, _cells in rows]
     df = pd.DataFrame.from_records(records, columns=list(OUTPUT_COLUMNS) + names)
     dup = df["participant"].duplicated(keep=False)

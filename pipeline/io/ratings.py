@@ -1,6 +1,6 @@
 """Rating sheets: reading, token parsing and cross-checks against the exports.
 
-The format is fixed by ``shared/formats/rating-sheets.md`` (version 1.0). One
+The format is fixed by ``docs/formats/rating-sheets.md`` (version 1.0). One
 sheet per participant, CSV or XLSX (first worksheet), with the columns
 :data:`RATING_COLUMNS` in any order; extra columns are kept and ignored.
 
@@ -24,7 +24,7 @@ import numbers
 import re
 import zipfile
 from pathlib import Path
-from typing import Any, Iterable, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 import pandas as pd
@@ -112,7 +112,8 @@ def cell_text(value: Any) -> str:
     return str(value).strip()
 
 
-def read_sheet_rows(path: str | Path, required: Sequence[str]) -> tuple[list[str], list[tuple[int, list[Any]]]]:
+def read_sheet_rows(path: str | Path, required: Sequence[str], source: str | None = None
+                    ) -> tuple[list[str], list[tuple[int, list[Any]]]]:
     """Read a CSV or the first worksheet of an XLSX file into (header, rows).
 
     The header is the first non-blank row, its names stripped; the names in
@@ -120,14 +121,15 @@ def read_sheet_rows(path: str | Path, required: Sequence[str]) -> tuple[list[str
     spelling. Each row is ``(spreadsheet_row_number, cells)`` padded to the
     header's width; blank rows are dropped. Raises :class:`InputError` for the
     whole file when it is missing, not a CSV/XLSX, unreadable, empty, has a
-    duplicated column name or lacks a required column.
+    duplicated column name or lacks a required column. ``source``: the name the
+    errors give the file (default: ``path`` as given).
     """
-    src = str(path)
+    src = str(path) if source is None else source
     suffix = Path(path).suffix.lower()
     if suffix == ".csv":
-        raw = _csv_rows(path)
+        raw = _csv_rows(path, src)
     elif suffix in (".xlsx", ".xlsm"):
-        raw = _xlsx_rows(path)
+        raw = _xlsx_rows(path, src)
     else:
         raise InputError(src, "", f"not a CSV or XLSX file (suffix {suffix or 'none'!r})")
     rows = [(n, cells) for n, cells in raw if any(cell_text(c) for c in cells)]
@@ -166,8 +168,7 @@ def read_sheet_rows(path: str | Path, required: Sequence[str]) -> tuple[list[str
     return header, body
 
 
-def _csv_rows(path: str | Path) -> list[tuple[int, list[str]]]:
-    src = str(path)
+def _csv_rows(path: str | Path, src: str) -> list[tuple[int, list[str]]]:
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:
             # csv yields [] for a blank line, so the record count is the spreadsheet row
@@ -180,10 +181,9 @@ def _csv_rows(path: str | Path) -> list[tuple[int, list[str]]]:
         raise InputError(src, "", f"cannot be read as CSV: {e}") from None
 
 
-def _xlsx_rows(path: str | Path) -> list[tuple[int, list[Any]]]:
+def _xlsx_rows(path: str | Path, src: str) -> list[tuple[int, list[Any]]]:
     import openpyxl
     from openpyxl.utils.exceptions import InvalidFileException
-    src = str(path)
     try:
         wb = openpyxl.load_workbook(path, read_only=True, data_only=True)
     except FileNotFoundError:
@@ -256,7 +256,8 @@ _CHECKS = {"participant": _non_empty("participant"), "mode": _mode, "frequency_h
            "level": _level, "trial_id": _non_empty("trial_id")}
 
 
-def checked_rows(path: str | Path, required: Sequence[str], checks: dict, output_columns: Sequence[str]
+def checked_rows(path: str | Path, required: Sequence[str], checks: dict, output_columns: Sequence[str],
+                 source: str | None = None
                  ) -> tuple[str, list[str], list[tuple[int, dict, list[Any]]], list[InputError]]:
     """Read a sheet and check its cells; shared by every sheet reader.
 
@@ -266,10 +267,12 @@ def checked_rows(path: str | Path, required: Sequence[str], checks: dict, output
     check passed (a row with a bad cell is left out, each bad cell an
     InputError at ``row N, column C``), ``extra_names`` the output names of the
     sheet's extra columns (``sheet_`` prefixed where they clash), whose text
-    is added to each record as ``rec[name]``.
+    is added to each record as ``rec[name]``. ``source``: the file's name in
+    errors and records (default: ``path`` as given). An error of a row with a
+    ``trial_id`` cell carries it, so that its export can name the cause.
     """
-    src = str(path)
-    header, body = read_sheet_rows(path, required)
+    src = str(path) if source is None else source
+    header, body = read_sheet_rows(path, required, src)
     idx = {h: i for i, h in enumerate(header)}
     extras = [h for h in header if h not in required]
     names = {h: (f"sheet_{h}" if h in output_columns else h) for h in extras}
@@ -279,11 +282,12 @@ def checked_rows(path: str | Path, required: Sequence[str], checks: dict, output
             errors.append(InputError(src, f"row {n}", f"row has more cells than the header's {len(header)} columns"))
             continue
         rec: dict[str, Any] = {}
+        tid = cell_text(cells[idx["trial_id"]]) or None if "trial_id" in idx else None
         for col, check in checks.items():
             try:
                 rec[col] = check(cells[idx[col]])
             except ValueError as e:
-                errors.append(InputError(src, f"row {n}, column {col}", str(e)))
+                errors.append(InputError(src, f"row {n}, column {col}", str(e), tid))
         if len(rec) == len(checks):
             rec.update({names[h]: cell_text(cells[idx[h]]) for h in extras})
             rows.append((n, rec, [cells[idx[c]] for c in required]))
@@ -297,7 +301,7 @@ def empty_ratings_frame(extras: Iterable[str] = ()) -> pd.DataFrame:
                       "recorded": bool, "source_row": "int64"})
 
 
-def read_rating_sheet(path: str | Path) -> tuple[pd.DataFrame, list[InputError]]:
+def read_rating_sheet(path: str | Path, source: str | None = None) -> tuple[pd.DataFrame, list[InputError]]:
     """Read one rating sheet; return ``(frame, row_errors)``.
 
     Frame columns: :data:`OUTPUT_COLUMNS` then the sheet's extra columns (as
@@ -306,10 +310,11 @@ def read_rating_sheet(path: str | Path) -> tuple[pd.DataFrame, list[InputError]]
     ``rating`` its value (NaN when not recorded), ``recorded`` whether it was.
     A row with a bad cell is left out and each bad cell gives an
     :class:`InputError` at ``row N, column C``. Raises ``InputError`` when the
-    sheet cannot be read at all.
+    sheet cannot be read at all. ``source``: the sheet's name in ``source_file`` and
+    the errors (default: ``path`` as given; the stage passes it relative to the raw folder).
     """
     checks = {**_CHECKS, "rating": parse_rating}
-    src, names, rows, errors = checked_rows(path, RATING_COLUMNS, checks, OUTPUT_COLUMNS)
+    src, names, rows, errors = checked_rows(path, RATING_COLUMNS, checks, OUTPUT_COLUMNS, source)
     records = []
     for n, rec, cells in rows:
         value = rec.pop("rating")
@@ -324,13 +329,15 @@ def read_rating_sheet(path: str | Path) -> tuple[pd.DataFrame, list[InputError]]
                       "recorded": bool, "source_row": "int64"}), errors
 
 
-def read_ratings_dir(paths: Path | str | Iterable[Path | str]) -> tuple[pd.DataFrame, list[InputError]]:
+def read_ratings_dir(paths: Path | str | Iterable[Path | str], name: Callable[[Path | str], str] = str
+                     ) -> tuple[pd.DataFrame, list[InputError]]:
     """Read many sheets and concatenate them; return ``(frame, errors)``.
 
     ``paths`` is a list of sheet files or one folder (its ``*.csv`` and
     ``*.xlsx`` files, sorted, skipping Excel ``~$`` lock files and hidden
     files). A sheet that fails as a whole becomes one error in the list and the
-    others are still read. Extra columns absent from a sheet are ``''``.
+    others are still read. Extra columns absent from a sheet are ``''``. ``name``
+    maps a sheet's path to its name in the frame and the errors.
     """
     if isinstance(paths, (str, Path)) and Path(paths).is_dir():
         paths = sorted(p for p in Path(paths).iterdir() if p.suffix.lower() in (".csv", ".xlsx")
@@ -340,7 +347,7 @@ def read_ratings_dir(paths: Path | str | Iterable[Path | str]) -> tuple[pd.DataF
     frames, errors = [], []
     for p in paths:
         try:
-            df, errs = read_rating_sheet(p)
+            df, errs = read_rating_sheet(p, name(p))
         except InputError as e:
             errors.append(e)
             continue
@@ -373,9 +380,25 @@ def _where(row) -> str:
 
 
 UNRATED_EXPORT = "export with an occupant but no rating row"  # reported, not rejected: the run is kept
+RATING_REJECTED = "export with an occupant whose rating row was not used"  # reported, the run is kept
 
 
-def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame) -> tuple[pd.DataFrame, list[Rejection]]:
+def row_ranges(rows: Iterable[int]) -> str:
+    """``rows 2-5, 9`` (or ``row 7``): spreadsheet rows, consecutive ones as ranges."""
+    rows = sorted(set(int(r) for r in rows))
+    parts, i = [], 0
+    while i < len(rows):
+        j = i
+        while j + 1 < len(rows) and rows[j + 1] == rows[j] + 1:
+            j += 1
+        parts.append(f"{rows[i]}" if i == j else f"{rows[i]}-{rows[j]}")
+        i = j + 1
+    return ("rows " if len(rows) > 1 else "row ") + ", ".join(parts)
+
+
+def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame,
+                rejected_runs: Mapping[str, str] | None = None,
+                unused_rows: Mapping[str, str | None] | None = None) -> tuple[pd.DataFrame, list[Rejection]]:
     """Check the rating rows against each other and against the exports.
 
     ``runs`` has one row per export: ``trial_id``, ``mode``, ``frequency_hz``,
@@ -383,40 +406,59 @@ def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame) -> tuple[pd.DataFrame
     ``source_file``. Removed, each with a :class:`Rejection` (stage
     ``"ratings"``, source the sheet, location ``row N``):
 
+    - a row whose run was rejected by an earlier stage (``rejected_runs``:
+      trial_id -> why, e.g. ``export dynosoft/a.xml was rejected (extract):
+      ...``): the reason is that cause, not its symptom;
     - a row whose ``trial_id`` names no export, or names more than one;
     - a row whose export's mode, frequency (relative tolerance 1e-6) or
       occupant disagrees with it (the reason names both values and the export);
     - every copy of a (participant, mode, frequency_hz, level) seen on more
-      than one row, and every copy of a ``trial_id`` on more than one row (the
-      reason names the other locations).
+      than one row, and every copy of a ``trial_id`` on more than one row: one
+      rejection per repeated key, naming every location.
 
-    Reported but kept: an export with an occupant and no rating row
-    (source the export file, location ``Test@id=...``). A row with several
-    faults gets one rejection per fault. Returns ``(kept_ratings, rejections)``.
+    Reported but kept: an export with an occupant and no rating row (source
+    the export file, location ``Test@id=...``), or whose rating row was left
+    out before this check (``unused_rows``: trial_id -> why; ``None`` when that
+    cause was already said once for many rows, e.g. a participant missing from
+    the participant table). A row with several faults gets one rejection per
+    fault. Returns ``(kept_ratings, rejections)``.
     """
     ratings = ratings.reset_index(drop=True)
+    rejected_runs = dict(rejected_runs or {})
+    unused_rows = dict(unused_rows or {})
     rejections: list[Rejection] = []
     bad = pd.Series(False, index=ratings.index)
 
     def reject(i, row, reason):
         bad[i] = True
-        rejections.append(Rejection(str(row["source_file"]), f"row {int(row['source_row'])}", STAGE, reason))
+        rejections.append(Rejection(str(row["source_file"]), f"row {int(row['source_row'])}", STAGE, reason,
+                                    str(row["trial_id"])))
 
-    # duplicates among the rating rows, across all sheets (frequency compared to 1e-6 Hz)
+    # duplicates among the rating rows, across all sheets (frequency compared to 1e-6 Hz): one rejection per key
     design = ratings[["participant", "mode", "level"]].assign(f=ratings["frequency_hz"].round(6))
     for keys, label in ((design, lambda r: f"(participant {r['participant']}, {r['mode']}, "
                                            f"{r['frequency_hz']:g} Hz, level {r['level']})"),
                         (ratings[["trial_id"]], lambda r: f"trial_id {r['trial_id']!r}")):
         dup = keys.duplicated(keep=False)
         for _, grp in ratings[dup].groupby([keys.loc[dup, c] for c in keys.columns], sort=False):
-            for i, row in grp.iterrows():
-                others = ", ".join(_where(r) for j, r in grp.iterrows() if j != i)
-                reject(i, row, f"{label(row)} is on more than one rating row; also at {others}")
+            first = grp.iloc[0]
+            here = grp[grp["source_file"] == first["source_file"]]
+            elsewhere = [_where(r) for _, r in grp.iterrows() if r["source_file"] != first["source_file"]]
+            tids = set(map(str, grp["trial_id"]))
+            bad[grp.index] = True
+            rejections.append(Rejection(
+                str(first["source_file"]), row_ranges(here["source_row"]), STAGE,
+                f"{label(first)} is on {len(grp)} rating rows: "
+                + ", ".join([f"{first['source_file']} {row_ranges(here['source_row'])}", *elsewhere])
+                + "; none of them is used", tids.pop() if len(tids) == 1 else ""))
 
     # each row against its export
     by_id = dict(tuple(runs.groupby(runs["trial_id"].astype(str), sort=False)))
     for i, row in ratings.iterrows():
         tid, exports = row["trial_id"], by_id.get(str(row["trial_id"]))
+        if str(tid) in rejected_runs:
+            reject(i, row, f"trial_id {tid!r}: {rejected_runs[str(tid)]}")
+            continue
         if exports is None:
             reject(i, row, f"trial_id {tid!r} names no export")
             continue
@@ -438,13 +480,19 @@ def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame) -> tuple[pd.DataFrame
             reject(i, row, f"trial_id {tid!r}: the sheet says participant {row['participant']!r} but "
                    f"export {ex['source_file']} has {has}")
 
-    # exports with an occupant but no rating row (any row, kept or not)
+    # exports with an occupant but no usable rating row (a row with bad cells was left out before)
     rated = set(ratings["trial_id"].astype(str))
     for _, ex in runs.iterrows():
-        occ = _occupant(ex["participant"])
-        if occ and str(ex["trial_id"]) not in rated:
-            rejections.append(Rejection(str(ex["source_file"]), f"Test@id={ex['trial_id']}", STAGE,
-                                        f"{UNRATED_EXPORT} (occupant {occ!r})"))
+        occ, tid = _occupant(ex["participant"]), str(ex["trial_id"])
+        if not occ or tid in rated:
+            continue
+        if tid in unused_rows:
+            if unused_rows[tid] is not None:
+                rejections.append(Rejection(str(ex["source_file"]), f"Test@id={tid}", STAGE,
+                                            f"{RATING_REJECTED}: {unused_rows[tid]}", tid))
+            continue
+        rejections.append(Rejection(str(ex["source_file"]), f"Test@id={tid}", STAGE,
+                                    f"{UNRATED_EXPORT} (occupant {occ!r})", tid))
     return ratings[~bad].copy(), rejections
 
 
@@ -454,11 +502,15 @@ def check_participants(ratings: pd.DataFrame, participants: pd.DataFrame | Itera
 
     ``participants`` is the frame from
     :func:`pipeline.io.participants.read_participants` or any iterable of ids.
-    Returns ``(kept_ratings, rejections)`` (stage ``"ratings"``).
+    One rejection per unknown participant and sheet, naming the rows it
+    affects. Returns ``(kept_ratings, rejections)`` (stage ``"ratings"``).
     """
     ids = set(map(str, participants["participant"] if isinstance(participants, pd.DataFrame) else participants))
     unknown = ~ratings["participant"].astype(str).isin(ids)
-    rejections = [Rejection(str(r.source_file), f"row {int(r.source_row)}", STAGE,
-                            f"participant {r.participant!r} is not in the participant table")
-                  for r in ratings[unknown].itertuples()]
+    rejections = []
+    for (pid, src), grp in ratings[unknown].groupby([ratings["participant"].astype(str), "source_file"],
+                                                    sort=False):
+        rejections.append(Rejection(str(src), row_ranges(grp["source_row"]), STAGE,
+                                    f"participant {pid!r} is not in the participant table (participants.csv): "
+                                    f"none of their {len(grp)} rating row(s) is used"))
     return ratings[~unknown].copy(), rejections

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import tempfile
 from collections import defaultdict
 from pathlib import Path
@@ -25,13 +26,13 @@ import pyarrow as pa
 
 from pipeline import config as config_mod
 from pipeline.config import StudyConfig
-from pipeline.errors import InputError
+from pipeline.errors import InputError, OutputError
 from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
 from pipeline.stages import metrics
-from pipeline.stages.common import rejection_rows, summary, update_rejected
+from pipeline.stages.common import rejection_rows, summary, update_rejected, writing
 from pipeline.tables import StreamingTable, pandas_schema, provenance, read_provenance, sha256_file, write_table
 
 STAGE = "extract"
@@ -72,28 +73,50 @@ def channel_records(export: Export) -> list[dict]:
     } for c in export.channels]
 
 
-def extract_file(task: tuple[str, str, str]) -> dict:
+def extract_file(task: tuple) -> dict:
     """Worker: one export -> ``{"run", "channels", "cached"}`` or ``{"rejected"}``. Never raises on bad input.
 
-    Anything else that goes wrong with one file (unreadable, or a fault of
-    ours) is also that file's rejection, with the reason, so one file never
-    stops the others.
+    Anything else that goes wrong with reading one file (unreadable, or a
+    fault of ours) is also that file's rejection, with the reason, so one file
+    never stops the others. A rejection carries the export's ``Test@id`` when
+    it can still be read from the bytes, so that its rating row can name the
+    cause. Failing to *write* an output is no fault of the file: it raises
+    :class:`~pipeline.errors.OutputError` and stops the stage.
     """
-    rel = task[1]
+    path, rel = task[0], task[1]
     try:
-        return _extract_file(task)
-    except InputError as err:
-        return {"rejected": rejection_rows([err], STAGE)[0]}
+        data = Path(path).read_bytes()
     except OSError as err:
         return {"rejected": rejection_rows([InputError(rel, "", f"cannot read file: {err.strerror}")], STAGE)[0]}
+    try:
+        return _extract_file(task, data)
+    except OutputError:
+        raise
+    except InputError as err:
+        err.trial_id = err.trial_id or declared_trial_id(data)
+        return {"rejected": rejection_rows([err], STAGE)[0]}
     except Exception as err:  # noqa: BLE001 - keep the other files going, and say what happened
         reason = f"internal error {type(err).__name__}: {err} (please report: the file may be valid)"
-        return {"rejected": rejection_rows([InputError(rel, "", reason)], STAGE)[0]}
+        return {"rejected": rejection_rows([InputError(rel, "", reason, declared_trial_id(data))], STAGE)[0]}
 
 
-def _extract_file(task: tuple) -> dict:
-    path, rel, signals_dir, metrics_settings = task
-    data = Path(path).read_bytes()
+_TEST_ID = re.compile(rb"<Test\b[^>]*?\bid\s*=\s*(?:\"([^\"<>]{1,200})\"|'([^'<>]{1,200})')")
+
+
+def declared_trial_id(data: bytes) -> str | None:
+    """The ``Test@id`` an export declares, read leniently from its first 64 KiB (for a file the reader refused)."""
+    m = _TEST_ID.search(data[:65536])
+    if not m:
+        return None
+    raw = m.group(1) or m.group(2)
+    try:
+        return raw.decode("utf-8").strip() or None
+    except UnicodeDecodeError:
+        return None
+
+
+def _extract_file(task: tuple, data: bytes) -> dict:
+    _path, rel, signals_dir, metrics_settings = task
     sha = hashlib.sha256(data).hexdigest()
     signals_rel = f"{SIGNALS_DIR}/{sha[:32]}.parquet"
     target = Path(signals_dir).parent / signals_rel
@@ -108,14 +131,15 @@ def _extract_file(task: tuple) -> dict:
     table = pa.table({name: pa.array(values) for name, values in stored.items()})
     prov = provenance(STAGE, "signals", [{"path": rel, "sha256": sha}], {})
     prov.update(run=run, channels=channels)
-    # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster;
-    # and nothing filters signals by value, so no min/max statistics (a quarter of the write).
-    write_table(table, target, prov, compression="lz4", use_dictionary=False, write_statistics=False)
-    if metrics_settings is not None:
-        # One pass: the run's metric rows while its signals are in memory, from the stored
-        # (float32) values, so that they are exactly what the metrics stage would compute.
-        signals = {name: values.astype(np.float64) for name, values in stored.items()}
-        metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
+    with writing(target):
+        # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster;
+        # and nothing filters signals by value, so no min/max statistics (a quarter of the write).
+        write_table(table, target, prov, compression="lz4", use_dictionary=False, write_statistics=False)
+        if metrics_settings is not None:
+            # One pass: the run's metric rows while its signals are in memory, from the stored
+            # (float32) values, so that they are exactly what the metrics stage would compute.
+            signals = {name: values.astype(np.float64) for name, values in stored.items()}
+            metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
     return {"run": run, "channels": channel_batch(channels), "cached": False}
 
 
@@ -136,7 +160,8 @@ def _runs_table(layout: RawLayout, runs: list[dict], rejected: list[dict]) -> tu
         if r["trial_id"] in dup:
             others = [f for f in dup[r["trial_id"]] if f != r["source_file"]]
             rejected.extend(rejection_rows([InputError(r["source_file"], "Test@id",
-                            f"duplicate Test@id '{r['trial_id']}' (also in {', '.join(others)})")], STAGE))
+                            f"duplicate Test@id '{r['trial_id']}' (also in {', '.join(others)})", r["trial_id"])],
+                            STAGE))
     kept = [i for i, r in enumerate(runs) if r["trial_id"] not in dup]
     levels = _levels_from_sheets(layout)
     rows = []

@@ -32,8 +32,8 @@ from pipeline.config import Metrics, StudyConfig
 from pipeline.errors import InputError
 from pipeline.parallel import map_items
 from pipeline.signal.metrics import combined_metrics, steady_slice
-from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, summary,
-                                    update_rejected)
+from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, stage_rejections,
+                                    summary, update_rejected)
 from pipeline.tables import META_KEY, StreamingTable, cache_key, is_current, pandas_schema, provenance
 
 STAGE = "metrics"
@@ -94,7 +94,7 @@ def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metri
     try:
         steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
     except ValueError as err:
-        raise InputError(run["source_file"], "Wave@ramp", str(err)) from None
+        raise InputError(run["source_file"], "Wave@ramp", str(err), run["trial_id"]) from None
     chans = run_channels(run, channels, signals, seat_reference)
     names = list(chans)
     index = {n: i for i, n in enumerate(names)}
@@ -177,15 +177,17 @@ def _cached(signals_file: Path, source_sha256: str, parameters_key: str) -> pa.T
 def metrics_for_run(task: tuple[str, Metrics, tuple[float, float]]) -> dict:
     """Worker: one run's metric rows ``{"table"}`` from its signals, or ``{"rejected"}`` (never raises)."""
     signals_file, metrics_cfg, seat_reference = task
+    run: dict = {}
     try:
         run, channels, signals = load_run(Path(signals_file))
         return {"table": run_table(run, channels, signals, metrics_cfg, seat_reference)}
     except InputError as err:
+        err.trial_id = err.trial_id or run.get("trial_id")
         return {"rejected": rejection_rows([err], STAGE)[0]}
     except Exception as err:  # noqa: BLE001 - one run's fault must not stop the others
-        where = Path(signals_file).name
-        return {"rejected": rejection_rows([InputError(f"signals/{where}", "", f"{type(err).__name__}: {err}")],
-                                           STAGE)[0]}
+        where = run.get("source_file") or f"signals/{Path(signals_file).name}"
+        return {"rejected": rejection_rows([InputError(where, "", f"{type(err).__name__}: {err}",
+                                                       run.get("trial_id"))], STAGE)[0]}
 
 
 def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, executor="process",
@@ -199,7 +201,8 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
     sources = [{"path": f, "sha256": s} for f, s in zip(runs["signals_file"], runs["source_sha256"])]
     key = cache_key(STAGE, params, sources)
     if not force and is_current([out_dir / OUTPUT], key):
-        summary(STAGE, runs=len(runs), rejected=0, status="up to date, not recomputed")
+        summary(STAGE, runs=len(runs), rejected=stage_rejections(out_dir, STAGE)["rejected"],
+                status="up to date, not recomputed")
         return {"skipped": True}
     seat_reference = (cfg.design.seat_reference_x_m, cfg.design.seat_reference_y_m)
     run_key = run_parameters_key(cfg)
@@ -229,6 +232,8 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
         if batch:
             table.write(pa.concat_tables(batch).cast(schema))
         n_rows = table.rows
-    update_rejected(out_dir, STAGE, rejected)
+        # rejected.parquet before the table appears with its cache key: a run killed between the two
+        # must not leave the stage current with another run's rejections
+        update_rejected(out_dir, STAGE, rejected)
     summary(STAGE, runs_read=len(runs), rejected=len(rejected), rows=n_rows, tables_written=OUTPUT)
     return {"rows": n_rows, "rejected": len(rejected)}

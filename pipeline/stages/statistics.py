@@ -35,9 +35,9 @@ import pandas as pd
 
 from pipeline.config import StudyConfig
 from pipeline.errors import InputError
-from pipeline.stages.common import REJECTED, summary as summary_line, update_rejected
+from pipeline.stages.common import read_rejected, summary as summary_line, update_rejected
 from pipeline.stats.curves import ACCEL, dci_by_frequency, discomfort_curves
-from pipeline.stats.mixed import mixed_models
+from pipeline.stats.mixed import mixed_models, not_fitted_causes
 from pipeline.stats.psychophysics import contours, power_law
 from pipeline.stats.summary import compare_summaries, counts_from, read_summary, summary, to_json
 from pipeline.tables import (atomic_write_bytes, cache_key, is_current, provenance, sha256_bytes, sha256_file,
@@ -83,10 +83,7 @@ def unusable_rows(ratings: pd.DataFrame) -> list[dict]:
 
 
 def _rejected_others(out_dir: Path) -> pd.DataFrame:
-    path = out_dir / REJECTED
-    if not path.exists():
-        return pd.DataFrame(columns=["source", "location", "stage", "reason", "severity"])
-    rej = pd.read_parquet(path)
+    rej = read_rejected(out_dir)
     return rej[rej["stage"] != STAGE].reset_index(drop=True)
 
 
@@ -120,21 +117,24 @@ def run(out_dir: Path, config: StudyConfig, *, force: bool = False, jobs: int | 
         return {"skipped": True}
 
     res = compute(ratings, rejected, config, jobs=jobs)
+    reported = unusable_rows(ratings)
+    update_rejected(out_dir, STAGE, reported)  # first: the tables' cache keys make the stage current
     for t in TABLES:
         write_table(res[t], out_dir / f"{t}.parquet", provenance(STAGE, t, sources, params))
     summ = dict(res["summary"])
     summ["provenance"] = provenance(STAGE, "summary", sources, params)
     atomic_write_bytes(out_dir / SUMMARY, to_json(summ))
-    reported = unusable_rows(ratings)
-    update_rejected(out_dir, STAGE, reported)
 
     fits = res["mixed_effects_fits"]
     fitted = fits[fits["status"].isin(["ok", "not converged"])]
+    causes = not_fitted_causes(fits)
+    why = ", ".join(f"{n} with {c}" if not c.startswith("failed") else f"{n} {c}" for c, n in causes.items())
     summary_line(STAGE, ratings_read=len(ratings),
                  participants=int(ratings["participant"].nunique()) if len(ratings) else 0,
                  not_recorded=int(pd.to_numeric(ratings["rating"], errors="coerce").isna().sum()) if len(ratings) else 0,
                  models_fitted=len(fitted), not_converged=int((~fitted["converged"]).sum()),
-                 on_boundary=int(fitted["boundary"].sum()), models_skipped_or_failed=len(fits) - len(fitted),
+                 on_boundary=int(fitted["boundary"].sum()),
+                 models_not_fitted=f"{len(fits) - len(fitted)} ({why})" if why else 0,
                  reported=len(reported), tables_written=" ".join([*(f"{t}.parquet" for t in TABLES), SUMMARY]))
     return {"tables": len(TABLES) + 1, "models": len(fits), "fitted": len(fitted), "reported": len(reported)}
 

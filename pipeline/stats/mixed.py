@@ -350,6 +350,35 @@ def _levels(data: pd.DataFrame) -> int:
     return min(int(data["level"].nunique()), n_accel) if "level" in data.columns else n_accel
 
 
+# The causes a model is not fitted for, as fit_model words them (pattern of its reason -> plain words)
+_NOT_FITTED = (
+    (re.compile(r"^no recorded ratings"), "no recorded rating with a seat acceleration"),
+    (re.compile(r"^\d+ participant\(s\) < (\d+)"), "fewer than {0} participants"),
+    (re.compile(r"^fewer than two distinct seat accelerations"), "fewer than two distinct seat accelerations"),
+    (re.compile(r"^\d+ magnitude level\(s\) < (\d+)"), "fewer than {0} magnitude levels"),
+    (re.compile(r"^every frequency has fewer than (\d+) magnitude levels"), "fewer than {0} magnitude levels"),
+)
+
+
+def not_fitted_causes(fits: pd.DataFrame) -> dict[str, int]:
+    """How many models of a fits table were not fitted, by cause in words (``failed`` models as one cause).
+
+    E.g. ``{"fewer than 3 magnitude levels": 42, "fewer than 3 participants": 3}``; the reasons
+    themselves, per model, are in the table's ``reason`` column.
+    """
+    out: dict[str, int] = {}
+    for status, reason in zip(fits["status"], fits["reason"].astype(str)):
+        if status in ("ok", "not converged"):
+            continue
+        cause = "failed (see the reason column)" if status == "failed" else "other"
+        for pattern, words in _NOT_FITTED:
+            if status == "skipped" and (m := pattern.match(reason)):
+                cause = words.format(*m.groups())
+                break
+        out[cause] = out.get(cause, 0) + 1
+    return out
+
+
 def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float, centre: float,
               covariates: list[str], notes: list[str], min_participants: int = 3,
               optimisers=OPTIMISERS) -> dict:
@@ -381,6 +410,8 @@ def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float,
             freqs = [f for f in freqs if f not in flat]
             n_groups = int(data["participant"].nunique()) if len(data) else 0
             fit_row.update(n_obs=int(len(data)), n_groups=n_groups, n_frequencies=len(freqs))
+            if len(data) == 0:
+                return skip(f"every frequency has fewer than {MIN_LEVELS} magnitude levels")
     if len(data) == 0:
         return skip("no recorded ratings with a seat acceleration")
     if n_groups < min_participants:

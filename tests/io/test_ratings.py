@@ -1,19 +1,23 @@
-"""Rating sheets against the contract shared/formats/rating-sheets.md (v1.0)."""
+"""Rating sheets against the contract docs/formats/rating-sheets.md (v1.0)."""
 
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import openpyxl
 import pandas as pd
 import pytest
 
+from pipeline import reference
 from pipeline.errors import InputError, Rejection
+from pipeline.io.dynosoft import read_export
 from pipeline.io.ratings import (MODES, OUTPUT_COLUMNS, RATING_COLUMNS, check_participants, cross_check,
-                                 parse_rating, read_rating_sheet, read_ratings_dir)
+                                 parse_rating, read_rating_sheet, read_ratings_dir, row_ranges)
 
 HEADER = "participant,mode,frequency_hz,level,trial_id,rating,comment"
+EXAMPLES = Path(__file__).resolve().parents[2] / "docs" / "formats" / "examples"
 
 
 def write_csv(path, *lines, header=HEADER):
@@ -345,10 +349,22 @@ def test_missing_file(tmp_path):
         read_rating_sheet(tmp_path / "nope.csv")
 
 
-def test_shared_thesis_table_lacks_trial_id(tmp_path):
-    """The thesis table has no trial_id/comment: a sheet error naming them, not a crash."""
+def test_thesis_table_5_1_lacks_trial_id(tmp_path):
+    """The thesis table (package data) has no trial_id/comment: a sheet error naming them, not a crash."""
     with pytest.raises(InputError, match="'trial_id'.*'comment'"):
-        read_rating_sheet("/work/shared/data/thesis_table_5_1_P20.csv")
+        read_rating_sheet(reference.path("thesis_table_5_1_P20.csv"))
+
+
+def test_docs_example_sheet_reads_cleanly():
+    """docs/formats/examples/rating-sheet-P20.csv: every token form, accepted; its L3 row rates the example export."""
+    df, errors = read_rating_sheet(EXAMPLES / "rating-sheet-P20.csv")
+    assert errors == [] and len(df) == 5
+    assert df["rating_token"].tolist() == ["2", "4", "4+", "5.0", "NR"]
+    assert df["rating"].tolist()[:4] == [2.0, 4.0, 4.5, 5.0] and math.isnan(df["rating"].iloc[4])
+    assert df["recorded"].tolist() == [True, True, True, True, False]
+    ex = read_export(EXAMPLES / "short-heave-5Hz.xml")
+    row = df.set_index("trial_id").loc[ex.test_id]
+    assert (row["participant"], row["mode"], row["frequency_hz"]) == (ex.occupant_id, ex.mode, ex.frequency_hz)
 
 
 # ---------------------------------------------------------------- many sheets
@@ -403,7 +419,26 @@ def test_cross_check_trial_id_names_no_export():
     r = ratings_frame(("P1", "heave", 4, 1, "T1"), ("P1", "pitch", 1.75, 1, "T2"), ("P1", "roll", 3, 1, "T9"))
     kept, rej = cross_check(r, runs_frame(*GOOD_RUNS))
     assert kept["trial_id"].tolist() == ["T1", "T2"]
-    assert rej == [Rejection("P1.csv", "row 4", "ratings", "trial_id 'T9' names no export")]
+    assert rej == [Rejection("P1.csv", "row 4", "ratings", "trial_id 'T9' names no export", "T9")]
+
+
+def test_cross_check_rejected_export_is_named_as_the_cause():
+    r = ratings_frame(("P1", "heave", 4, 1, "T1"), ("P1", "roll", 3, 1, "T9"))
+    cause = "its export T9.xml was rejected (extract at Channel@units): unknown unit 'furlong'"
+    kept, rej = cross_check(r, runs_frame(GOOD_RUNS[0]), rejected_runs={"T9": cause})
+    assert kept["trial_id"].tolist() == ["T1"]
+    assert rej == [Rejection("P1.csv", "row 3", "ratings", f"trial_id 'T9': {cause}", "T9")]
+
+
+def test_cross_check_export_whose_rating_row_was_rejected_says_so():
+    r = ratings_frame(("P1", "heave", 4, 1, "T1"))
+    why = "its rating row (P1.csv row 3) was rejected: rating token '7' is outside the scale"
+    kept, rej = cross_check(r, runs_frame(*GOOD_RUNS), unused_rows={"T2": why})
+    assert len(kept) == 1 and len(rej) == 1
+    assert rej[0].location == "Test@id=T2" and why in rej[0].reason and "no rating row" not in rej[0].reason
+    # a cause said once elsewhere (e.g. a participant missing from the table) is not repeated per export
+    kept, rej = cross_check(r, runs_frame(*GOOD_RUNS), unused_rows={"T2": None})
+    assert rej == []
 
 
 def test_cross_check_mode_disagrees():
@@ -460,18 +495,18 @@ def test_cross_check_duplicate_design_cell_across_sheets():
     runs = runs_frame(*GOOD_RUNS, ("T3", "heave", 4, "P1"))
     kept, rej = cross_check(r, runs)
     assert kept["trial_id"].tolist() == ["T2"]
-    assert sorted((x.source, x.location) for x in rej) == [("a.csv", "row 2"), ("b.xlsx", "row 7")]
-    by_src = {x.source: x.reason for x in rej}
-    assert "b.xlsx row 7" in by_src["a.csv"] and "a.csv row 2" in by_src["b.xlsx"]
-    assert "level 1" in by_src["a.csv"] and "heave" in by_src["a.csv"]
+    # one rejection for the repeated cell, naming both locations
+    assert [(x.source, x.location) for x in rej] == [("a.csv", "row 2")]
+    assert "a.csv row 2, b.xlsx row 7" in rej[0].reason
+    assert "level 1" in rej[0].reason and "heave" in rej[0].reason and "on 2 rating rows" in rej[0].reason
 
 
-def test_cross_check_three_copies_each_names_the_others():
+def test_cross_check_three_copies_are_one_rejection_naming_all():
     r = ratings_frame(*[("P1", "heave", 4, 1, f"T{i}") for i in (1, 2, 3)])
     runs = runs_frame(*[(f"T{i}", "heave", 4, "P1") for i in (1, 2, 3)])
     kept, rej = cross_check(r, runs)
-    assert kept.empty and len(rej) == 3
-    assert "P1.csv row 3, P1.csv row 4" in next(x.reason for x in rej if x.location == "row 2")
+    assert kept.empty and len(rej) == 1
+    assert rej[0].location == "rows 2-4" and "P1.csv rows 2-4" in rej[0].reason and "3 rating rows" in rej[0].reason
 
 
 def test_cross_check_same_cell_other_participant_is_fine():
@@ -484,9 +519,8 @@ def test_cross_check_duplicate_trial_id():
     r = ratings_frame(("P1", "heave", 4, 1, "T1"), ("P1", "heave", 4, 2, "T1"), ("P1", "pitch", 1.75, 1, "T2"))
     kept, rej = cross_check(r, runs_frame(*GOOD_RUNS))
     assert kept["trial_id"].tolist() == ["T2"]
-    assert sorted(x.location for x in rej) == ["row 2", "row 3"]
-    assert all("trial_id 'T1'" in x.reason for x in rej)
-    assert "P1.csv row 3" in next(x.reason for x in rej if x.location == "row 2")
+    assert [x.location for x in rej] == ["rows 2-3"]
+    assert "trial_id 'T1'" in rej[0].reason and "P1.csv rows 2-3" in rej[0].reason and rej[0].trial_id == "T1"
 
 
 def test_cross_check_export_with_occupant_but_no_rating_row():
@@ -524,9 +558,23 @@ def test_check_participants_unknown():
     r = ratings_frame(("P1", "heave", 4, 1, "T1"), ("P99", "heave", 4, 1, "T2"))
     kept, rej = check_participants(r, pd.DataFrame({"participant": ["P1", "P2"]}))
     assert kept["participant"].tolist() == ["P1"]
-    assert rej == [Rejection("P1.csv", "row 3", "ratings", "participant 'P99' is not in the participant table")]
+    assert [(x.source, x.location) for x in rej] == [("P1.csv", "row 3")]
+    assert "participant 'P99' is not in the participant table" in rej[0].reason
     kept2, rej2 = check_participants(r, ["P1", "P99"])
     assert len(kept2) == 2 and rej2 == []
+
+
+def test_check_participants_unknown_is_one_message_naming_its_rows():
+    r = ratings_frame(("P1", "heave", 4, 1, "T1"), *[("P9", "heave", f, 1, f"T{f}") for f in (2, 3, 4, 6)])
+    r.loc[4, "source_row"] = 9
+    kept, rej = check_participants(r, ["P1"])
+    assert kept["participant"].tolist() == ["P1"]
+    assert len(rej) == 1 and rej[0].location == "rows 3-5, 9" and "none of their 4 rating row(s)" in rej[0].reason
+
+
+def test_row_ranges():
+    assert row_ranges([7]) == "row 7"
+    assert row_ranges([5, 2, 3, 4, 9, 11, 10]) == "rows 2-5, 9-11"
 
 
 def test_modes_constant():

@@ -211,14 +211,21 @@ def test_mixed_folder_keeps_every_good_run_and_rejects_every_bad_one(toy_copy, t
     sheet = rej[(rej["stage"] == "ratings") & rej["source"].str.endswith("P1.csv")]
     assert sheet["reason"].str.contains("4++", regex=False).any()
     assert "4++" in " ".join(sheet["location"] + sheet["reason"]) and sheet["location"].str.contains("row").all()
-    # the runs whose exports were refused leave their rating rows without an export: reported, not lost
+    # the runs whose exports were refused: their rating rows name that cause, not a missing export
     # Nothing lost: every sheet row is either in ratings.parquet or rejected with its row number.
     rated = pd.read_parquet(tmp_path / "ratings.parquet")
     sheet_rej = rej[(rej["stage"] == "ratings") & rej["source"].str.startswith("ratings/")]
     rejected_rows = {(s, re.match(r"row (\d+)", loc).group(1)) for s, loc in zip(sheet_rej["source"], sheet_rej["location"])}
     sheet_rows = sum(len(pd.read_csv(p)) for p in (toy_copy / "ratings").glob("*.csv"))
     assert len(rated) + len(rejected_rows) == sheet_rows
-    assert rej["reason"].str.contains("names no export").sum() >= 3  # the refused exports' rating rows
+    caused = sheet_rej[sheet_rej["reason"].str.contains(r"its export dynosoft/\S+ was rejected \(extract")]
+    refused = {s for s in bad if "duplicate" not in bad[s]}
+    assert len(caused) >= 3 and set(caused["trial_id"]) <= set(runs["trial_id"]) | {
+        r for r in rej.loc[rej["stage"] == "extract", "trial_id"]}
+    for src in refused:  # each refused export's reason reaches its rating row
+        reason = ext.loc[ext["source"] == src, "reason"].iloc[0]
+        assert caused["reason"].str.contains(reason, regex=False).any(), (src, reason)
+    assert not sheet_rej["reason"].str.contains("names no export").any()  # the typo'd row fails on its '4++' first
     out = capsys.readouterr()
     assert f"{len(files)} files read" in out.out and f"{len(bad)} rejected" in out.out
 
