@@ -19,11 +19,12 @@ from pathlib import Path
 
 
 from pipeline import __version__, config as config_mod
-from pipeline.errors import InputError, OutputError
+from pipeline.errors import InputError
 from pipeline.io.layout import discover, require_inputs, require_outside
 from pipeline.parallel import EXECUTORS
 from pipeline.stages import extract, metrics, ratings, report, statistics, transmissibility
 from pipeline.stages.common import REJECTED, read_rejected, summary
+from pipeline.tables import WriteError
 
 ETL_STAGES = ("extract", "metrics", "transmissibility", "ratings")
 ALL_STAGES = ETL_STAGES + ("statistics", "model-report", "discrepancy", "report")
@@ -156,13 +157,12 @@ def main(argv: list[str] | None = None) -> int:
             return 2
         except BrokenPipeError:
             raise
-        except OutputError as err:
-            print(f"error: {err} (the tables written before are intact)", file=sys.stderr)
-            return 3
-        except OSError as err:
-            what = f"{err.filename}: " if err.filename else ""
-            print(f"error: cannot write {what}{err.strerror or err} (the tables written before are intact)",
+        except WriteError as err:
+            print(f"error: cannot write {err.filename}: {err.strerror} (the tables written before are intact)",
                   file=sys.stderr)
+            return 3
+        except OSError as err:  # not a bad input (readers name those): the machine's, e.g. a folder we may not use
+            print(f"error: {err} (the tables written before are intact)", file=sys.stderr)
             return 3
     except BrokenPipeError:
         # the reader of our output went away (e.g. `| head`): stop quietly, as Unix tools do

@@ -6,10 +6,10 @@ it (``location``: an XML element path, a sheet row, a column) and why
 catch it per file or per row and turn it into a row of ``rejected.parquet``
 so that one bad file never stops the rest.
 
-:class:`OutputError` is the other kind: an output could not be written (disk
-full, no permission). It is never a rejection of an input: the command stops
-with exit status 3 and the tables written before stay intact (every write is
-atomic).
+An output that cannot be written (disk full, no permission) is the other kind,
+:class:`pipeline.tables.WriteError`: never a rejection of an input, the
+command stops with exit status 3 and the tables written before stay intact
+(every write is atomic).
 """
 
 from __future__ import annotations
@@ -30,18 +30,6 @@ class InputError(ValueError):
 
     def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.source, self.location, self.reason, self.trial_id))
-
-
-class OutputError(Exception):
-    """An output file could not be written; ``path`` is the file, ``reason`` the system's words."""
-
-    def __init__(self, path: str, reason: str):
-        self.path = str(path)
-        self.reason = str(reason)
-        super().__init__(f"cannot write {self.path}: {self.reason}")
-
-    def __reduce__(self):
-        return (type(self), (self.path, self.reason))
 
 
 @dataclass(frozen=True)

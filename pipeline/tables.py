@@ -11,6 +11,13 @@ key ``pipeline``, a JSON object::
 pipeline's own code, the parameters and the source hashes: a stage whose outputs already carry the key it would compute
 is not redone. Writes go to a temporary file in the target folder and are
 renamed into place, so a reader never sees half a table.
+
+A write that fails (disk full, no permission) raises :class:`WriteError`, an
+``OSError`` naming the target file, and leaves the previous file as it was.
+A process killed mid-write (SIGKILL, power loss) can leave its temporary
+file behind: temporary files are named ``.NAME.pid<PID>-<HOST>-XXXXXXXX.tmp``
+after their writer, and the first write of a later run into that folder
+removes those whose writer is no longer running (:func:`remove_stale_temporaries`).
 """
 
 from __future__ import annotations
@@ -19,6 +26,8 @@ import functools
 import hashlib
 import json
 import os
+import re
+import socket
 import tempfile
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -82,17 +91,102 @@ def provenance(stage: str, table: str, sources: Iterable[Mapping[str, str]],
     }
 
 
+class WriteError(OSError):
+    """An output could not be written: ``filename`` is the target (not its temporary file),
+    ``errno``/``strerror`` the system's reason (e.g. ENOSPC, "No space left on device")."""
+
+
+def write_error(err: OSError, path: str | os.PathLike) -> OSError:
+    """``err`` as a :class:`WriteError` naming ``path``, with the plain system message (Arrow's
+    "Error writing bytes to file. Detail: [errno 28] ..." becomes "No space left on device")."""
+    if isinstance(err, WriteError) or not err.errno:
+        return err
+    return WriteError(err.errno, os.strerror(err.errno), str(path))
+
+
+# --- temporary files -------------------------------------------------------------------------
+
+_HOST = hashlib.sha256(socket.gethostname().encode()).hexdigest()[:8]
+_TEMPORARY = re.compile(r"^\..+\.pid(?P<pid>\d+)-(?P<host>[0-9a-f]{8})-[A-Za-z0-9_]+\.tmp$")
+_swept: set[tuple[int, str]] = set()
+
+
+def _writer_gone(pid: int) -> bool:
+    """True when no live process has this pid (a zombie, killed but not yet reaped, is gone too)."""
+    if pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:  # alive, another user's
+        return False
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (OSError, IndexError):
+        return False
+    return state in ("Z", "X")
+
+
+def remove_stale_temporaries(folder: str | os.PathLike) -> list[Path]:
+    """Remove the temporary files in ``folder`` left by writers of this host that are no longer running
+    (a killed run's half-written tables). Those of live writers, and any other file, are left alone."""
+    removed = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _TEMPORARY.match(entry.name)
+        if m and m["host"] == _HOST and _writer_gone(int(m["pid"])):
+            try:
+                os.unlink(entry.path)
+                removed.append(Path(entry.path))
+            except OSError:  # removed meanwhile by another process sweeping too, or not ours to remove
+                pass
+    return removed
+
+
+def temporary_path(path: str | os.PathLike) -> Path:
+    """A new empty temporary file next to ``path`` (same folder, so that ``os.replace`` is atomic),
+    named after this process; the first call for a folder sweeps it (:func:`remove_stale_temporaries`).
+    Raises :class:`WriteError` naming ``path`` if it cannot be created."""
+    path = Path(path)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        swept = (os.getpid(), str(path.parent.resolve()))
+        if swept not in _swept:
+            _swept.add(swept)
+            remove_stale_temporaries(path.parent)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.pid{os.getpid()}-{_HOST}-",
+                                   suffix=".tmp")
+    except OSError as err:
+        raise write_error(err, path) from err
+    os.close(fd)
+    return Path(tmp)
+
+
+def _commit(tmp: Path, path: Path) -> None:
+    """Rename the finished temporary file into place (the one step that makes the new table visible)."""
+    try:
+        os.replace(tmp, path)
+    except OSError as err:
+        raise write_error(err, path) from err
+
+
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` atomically (temporary file + rename)."""
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    tmp = temporary_path(path)
     try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
+        try:
+            with open(tmp, "wb") as f:
+                f.write(data)
+        except OSError as err:
+            raise write_error(err, path) from err
+        _commit(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
 
 
@@ -107,14 +201,15 @@ def write_table(df: pd.DataFrame | pa.Table, path: str | os.PathLike, prov: Mapp
     meta = dict(table.schema.metadata or {})
     meta[META_KEY] = json.dumps(prov, sort_keys=True, default=str).encode()
     table = table.replace_schema_metadata(meta)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
+    tmp = temporary_path(path)
     try:
-        pq.write_table(table, tmp, **{"compression": "zstd", **parquet_options})
-        os.replace(tmp, path)
+        try:
+            pq.write_table(table, tmp, **{"compression": "zstd", **parquet_options})
+        except OSError as err:
+            raise write_error(err, path) from err
+        _commit(tmp, path)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return path
 
@@ -150,9 +245,7 @@ class StreamingTable:
         self.rows = 0
 
     def __enter__(self) -> "StreamingTable":
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, self.tmp = tempfile.mkstemp(dir=self.path.parent, prefix=f".{self.path.name}.", suffix=".tmp")
-        os.close(fd)
+        self.tmp = temporary_path(self.path)
         return self
 
     def write(self, df: pd.DataFrame | pa.Table) -> None:
@@ -163,23 +256,34 @@ class StreamingTable:
             meta = dict(table.schema.metadata or {})
             meta[META_KEY] = json.dumps(self.prov, sort_keys=True, default=str).encode()
             self.schema = table.schema.with_metadata(meta)
-            self.writer = pq.ParquetWriter(self.tmp, self.schema, **self.options)
-        self.writer.write_table(table.cast(self.schema))
+            try:
+                self.writer = pq.ParquetWriter(self.tmp, self.schema, **self.options)
+            except OSError as err:
+                raise write_error(err, self.path) from err
+        batch = table.cast(self.schema)
+        try:
+            self.writer.write_table(batch)
+        except OSError as err:
+            raise write_error(err, self.path) from err
         self.rows += len(df)
 
     def __exit__(self, exc_type, exc, tb) -> None:
         try:
             if self.writer is not None:
-                self.writer.close()
+                try:
+                    self.writer.close()
+                except OSError as err:
+                    if exc_type is None:  # else the block's own error is the one to see
+                        raise write_error(err, self.path) from err
             if exc_type is None:
                 if self.writer is None:  # nothing written: an empty table, still with provenance
-                    Path(self.tmp).unlink(missing_ok=True)
+                    self.tmp.unlink(missing_ok=True)
                     empty = self.schema.empty_table() if self.schema is not None else pd.DataFrame()
                     write_table(empty, self.path, self.prov)
                 else:
-                    os.replace(self.tmp, self.path)
+                    _commit(self.tmp, self.path)
         finally:
-            Path(self.tmp).unlink(missing_ok=True)
+            self.tmp.unlink(missing_ok=True)
 
 
 def read_table(path: str | os.PathLike) -> pd.DataFrame:

@@ -411,8 +411,10 @@ def write_report(reports_dir: str | Path = "reports", params_file: str | Path | 
     cmp_ = compare_with_thesis(params_file=params_file)
     meas = compare_with_measurements(params_file=params_file)
     paths = [d / "model_vs_thesis.csv", d / "model_vs_thesis.md", d / "model_vs_measured.csv"]
-    cmp_.to_csv(paths[0], index=False)
-    meas.to_csv(paths[2], index=False)
+    from pipeline.tables import atomic_write_bytes
+
+    atomic_write_bytes(paths[0], cmp_.to_csv(index=False).encode())  # a full disk keeps the old file
+    atomic_write_bytes(paths[2], meas.to_csv(index=False).encode())
     f3 = {"thesis": ".4g", "ours": ".4g", "rel_diff": "+.1%", "ours_same_label": ".3f", "ours_printed_params": ".3f",
           "measured_hz": ".4g", "measured": ".4g", "ours_at_measured_hz": ".3f", "ours_peak_hz": ".3f",
           "ours_peak": ".3f", "frequency_hz": ".3f", "ke_heave": ".2f", "ke_pitch": ".2f", "ke_roll": ".2f",
@@ -456,5 +458,5 @@ def write_report(reports_dir: str | Path = "reports", params_file: str | Path | 
     md += ["", "## Measured resonances (Chapter 3, Figures 7.2, 7.3) vs the model", "",
            "Chapter 3 rows: integrated_10dof with the 51 kg ballast on the seat cushion; Figure 7 rows: "
            "integrated_10dof with the 3-DOF occupant.", "", _md_table(meas, f3), ""]
-    paths[1].write_text("\n".join(md))
+    atomic_write_bytes(paths[1], "\n".join(md).encode())
     return paths

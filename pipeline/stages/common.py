@@ -20,9 +20,9 @@ import numpy as np
 import pandas as pd
 import pyarrow.parquet as pq
 
-from pipeline.errors import InputError, OutputError, Rejection
+from pipeline.errors import InputError, Rejection
 from pipeline.signal.kinematics import pad_motion_operator, plane_motion_operator
-from pipeline.tables import provenance, read_provenance, write_table
+from pipeline.tables import provenance, read_provenance, write_error, write_table
 
 REJECTED = "rejected.parquet"
 REJECTED_COLUMNS = ["source", "location", "stage", "reason", "severity", "trial_id"]
@@ -57,11 +57,11 @@ def update_rejected(out_dir: Path, stage: str, rows: list[dict], announce: bool 
     path = Path(out_dir) / REJECTED
     old = read_rejected(out_dir)
     old = old[old["stage"] != stage]
-    new = pd.DataFrame(rows, columns=REJECTED_COLUMNS).fillna({"trial_id": ""})
+    new = pd.DataFrame(rows, columns=REJECTED_COLUMNS).astype(object).fillna({"trial_id": ""})
     table = pd.concat([old, new], ignore_index=True) if len(old) else new
     table = table.astype({c: "string" for c in REJECTED_COLUMNS}).sort_values(
         ["stage", "source", "location"], kind="stable").reset_index(drop=True)
-    write_table(table, path, provenance("rejected", "rejected", [], {"last_stage": stage}))
+    write_table(table, path, provenance("rejected", "rejected", [], {}))
     if announce:
         say_reasons(stage, new, path)
     return table
@@ -93,11 +93,12 @@ def stage_rejections(out_dir: Path, stage: str) -> dict[str, int]:
 
 @contextmanager
 def writing(path: Path):
-    """Turn an OSError while writing ``path`` (disk full, permission) into :class:`OutputError`."""
+    """Turn an OSError while writing ``path`` (disk full, permission) into a
+    :class:`~pipeline.tables.WriteError` naming it, with the system's own words."""
     try:
         yield
     except OSError as err:
-        raise OutputError(str(path), err.strerror or str(err)) from err
+        raise write_error(err, path) from err
 
 
 def summary(stage: str, **counts) -> str:

@@ -14,9 +14,7 @@ and duplicated ``Test@id`` go to ``rejected.parquet``.
 from __future__ import annotations
 
 import hashlib
-import os
 import re
-import tempfile
 from collections import defaultdict
 from pathlib import Path
 
@@ -26,14 +24,14 @@ import pyarrow as pa
 
 from pipeline import config as config_mod
 from pipeline.config import StudyConfig
-from pipeline.errors import InputError, OutputError
+from pipeline.errors import InputError
 from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
 from pipeline.stages import metrics
-from pipeline.stages.common import rejection_rows, summary, update_rejected, writing
-from pipeline.tables import StreamingTable, pandas_schema, provenance, read_provenance, sha256_file, write_table
+from pipeline.stages.common import load_run, rejection_rows, summary, update_rejected, writing
+from pipeline.tables import StreamingTable, temporary_path, pandas_schema, provenance, read_provenance, sha256_file, write_table
 
 STAGE = "extract"
 SIGNALS_DIR = "signals"
@@ -81,7 +79,7 @@ def extract_file(task: tuple) -> dict:
     never stops the others. A rejection carries the export's ``Test@id`` when
     it can still be read from the bytes, so that its rating row can name the
     cause. Failing to *write* an output is no fault of the file: it raises
-    :class:`~pipeline.errors.OutputError` and stops the stage.
+    :class:`~pipeline.tables.WriteError` and stops the stage.
     """
     path, rel = task[0], task[1]
     try:
@@ -90,7 +88,7 @@ def extract_file(task: tuple) -> dict:
         return {"rejected": rejection_rows([InputError(rel, "", f"cannot read file: {err.strerror}")], STAGE)[0]}
     try:
         return _extract_file(task, data)
-    except OutputError:
+    except OSError:  # the export was read: an OSError now is a failed write (WriteError), no rejection
         raise
     except InputError as err:
         err.trial_id = err.trial_id or declared_trial_id(data)
@@ -123,6 +121,11 @@ def _extract_file(task: tuple, data: bytes) -> dict:
     cached = read_provenance(target) if target.exists() else None
     if cached and cached.get("run", {}).get("source_sha256") == sha:
         run = dict(cached["run"], source_file=rel)
+        if metrics_settings is not None and not metrics.cache_file(target, metrics_settings[2]).exists():
+            # signals stored but not their metric rows (a run killed in between): the rows, from them
+            _run, channels, signals = load_run(target)
+            with writing(target):
+                metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
         return {"run": run, "channels": channel_batch(cached["channels"]), "cached": True}
     export = parse_export(data, source=rel)
     run = run_record(export, rel, sha, signals_rel)
@@ -227,11 +230,10 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     tasks = [(str(p), layout.relative(p), str(signals_dir), settings) for p in layout.exports]
     # Each run's channel records go to a spill file as they come (memory: one row per run),
     # one Arrow batch per run, read back by position in the tables' order.
-    fd, spill = tempfile.mkstemp(dir=out_dir, prefix=".channels.", suffix=".arrow")
-    os.close(fd)
+    spill = str(temporary_path(out_dir / "channels.parquet"))
     try:
         runs, rejected, cached = [], [], 0
-        with pa.ipc.new_file(spill, CHANNEL_RECORD_SCHEMA) as spill_writer:
+        with writing(out_dir / "channels.parquet"), pa.ipc.new_file(spill, CHANNEL_RECORD_SCHEMA) as spill_writer:
             for res in map_items(extract_file, tasks, jobs=jobs, executor=executor, scheduler=scheduler,
                                  desc=STAGE):
                 if "rejected" in res:

@@ -20,8 +20,6 @@ recomputed from its signals, with the same function and the same result.
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -34,7 +32,7 @@ from pipeline.parallel import map_items
 from pipeline.signal.metrics import combined_metrics, steady_slice
 from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, stage_rejections,
                                     summary, update_rejected)
-from pipeline.tables import META_KEY, StreamingTable, cache_key, is_current, pandas_schema, provenance
+from pipeline.tables import META_KEY, atomic_write_bytes, StreamingTable, cache_key, is_current, pandas_schema, provenance
 
 STAGE = "metrics"
 OUTPUT = "trial_metrics.parquet"
@@ -149,14 +147,10 @@ def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signa
         return False
     path = cache_file(signals_file, parameters_key)
     table = table.replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f, pa.ipc.new_file(f, table.schema) as writer:
-            writer.write_table(table)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
     return True
 
 

@@ -31,7 +31,7 @@ from pipeline import __version__
 from pipeline.report import figures as F
 from pipeline.report import html as H
 from pipeline.stages.common import summary as summary_line
-from pipeline.tables import atomic_write_bytes, cache_key, read_provenance, sha256_bytes, sha256_file
+from pipeline.tables import WriteError, atomic_write_bytes, cache_key, read_provenance, sha256_bytes, sha256_file
 
 STAGE = "report"
 INDEX = "index.html"
@@ -286,6 +286,8 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
             png = path.read_bytes()
             fig_html.append(H.figure(png, caption, name=name))
             made.append(path)
+        except WriteError:  # a full disk or a read-only folder is no figure's fault: the stage stops, named
+            raise
         except Exception as exc:  # a figure that fails is reported on the page; the stage carries on
             failed.append((name, f"{type(exc).__name__}: {exc}"))
             traceback.print_exc()

@@ -114,8 +114,10 @@ def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", sc
                                      "phase_deg", "coherence", "n_blocks", "line_fraction", "unit",
                                      *PATTERN_COLUMNS])
     df = runs[cols].merge(df, on="trial_id", how="inner")
-    write_table(df, out_dir / OUTPUT, provenance(STAGE, "transmissibility", sources, params))
+    # rejected.parquet first: once the table carries its cache key a rerun skips the stage, so a run
+    # killed between the two writes must not leave the stage current with its old rejected rows
     update_rejected(out_dir, STAGE, [])
+    write_table(df, out_dir / OUTPUT, provenance(STAGE, "transmissibility", sources, params))
     skipped = len(runs) - len(sine)
     summary(STAGE, runs_read=len(runs), analysed=len(sine), skipped_no_stimulus_line=skipped,
             rejected=0, rows=len(df), tables_written=OUTPUT)
