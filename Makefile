@@ -12,15 +12,18 @@ JOBS     ?=
 PARTICIPANTS ?= 6
 SEED     ?= 1
 EXPECTED ?= tests/expected/summary_default_study.json
-STAGE_ARGS = --raw $(RAW) --out $(OUT) $(if $(JOBS),--jobs $(JOBS)) $(if $(STRICT),--strict)
+STAGE_ARGS = --raw $(RAW) --out $(OUT) --reports $(REPORTS) $(if $(STRICT),--strict)
+JOBS_ARG = $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: all install raw extract metrics transmissibility ratings statistics check model-report p20 report discrepancy test bench clean help
+.PHONY: all install raw extract metrics transmissibility ratings statistics predicted check model-report p20 report discrepancy test bench clean help
 
-all: install raw extract metrics transmissibility ratings statistics model-report discrepancy report
+# The stage targets follow the stage registry (pipeline/stages/registry.py: each stage's inputs and
+# outputs), checked by tests/stages/test_registry.py: a target depends on the stages whose tables it reads.
+all: install raw extract metrics transmissibility ratings statistics predicted model-report discrepancy report
 	@echo "done: tables in $(OUT)/, reports in $(REPORTS)/"
 
 help:
-	@echo "make all | make test | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics model-report discrepancy report)"
+	@echo "make all | make test | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics predicted model-report discrepancy report)"
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -38,30 +41,33 @@ raw: install
 	@action=$$($(PY) -m pipeline raw-status --raw $(RAW) $(RAW_DEFAULT)) || exit $$?; \
 	if [ "$$action" = simulate ]; then \
 		echo "$(RAW) is empty: writing a SIMULATED study there ($(PARTICIPANTS) participants)"; \
-		$(PY) -m pipeline simulate-study --out $(RAW) --participants $(PARTICIPANTS) --seed $(SEED) $(if $(JOBS),--jobs $(JOBS)); \
+		$(PY) -m pipeline simulate-study --raw $(RAW) --participants $(PARTICIPANTS) --seed $(SEED) $(if $(JOBS),--jobs $(JOBS)); \
 	fi
 
 extract: raw
-	$(PY) -m pipeline extract $(STAGE_ARGS)
+	$(PY) -m pipeline extract $(STAGE_ARGS) $(JOBS_ARG)
 
 metrics: extract
-	$(PY) -m pipeline metrics $(STAGE_ARGS) $(if $(WEIGHTINGS),--weightings $(WEIGHTINGS))
+	$(PY) -m pipeline metrics $(STAGE_ARGS) $(JOBS_ARG) $(if $(WEIGHTINGS),--weightings $(WEIGHTINGS))
 
 transmissibility: extract
-	$(PY) -m pipeline transmissibility $(STAGE_ARGS)
+	$(PY) -m pipeline transmissibility $(STAGE_ARGS) $(JOBS_ARG)
 
 ratings: metrics
 	$(PY) -m pipeline ratings $(STAGE_ARGS)
 
 statistics: ratings
-	$(PY) -m pipeline statistics $(STAGE_ARGS)
+	$(PY) -m pipeline statistics $(STAGE_ARGS) $(JOBS_ARG)
+
+predicted: statistics
+	$(PY) -m pipeline predicted $(STAGE_ARGS)
 
 # Compare this run's summary statistics with the committed expected ones (EXPECTED=file).
 check: statistics
 	$(PY) -m pipeline check --out $(OUT) --expected $(EXPECTED)
 
 model-report: install
-	$(PY) -m pipeline model-report --reports $(REPORTS)
+	$(PY) -m pipeline model-report $(STAGE_ARGS)
 
 # The SIMULATED P20 beside the thesis's Table 5.1: when the study is simulated and has no P20 of
 # its own, P20 is simulated alone into data/interim (never into data/raw) and read by the ETL.
@@ -70,23 +76,22 @@ p20: raw
 	@if [ -f $(RAW)/SIMULATED.txt ] && [ ! -f $(RAW)/ratings/P20.csv ]; then \
 		action=$$($(PY) -m pipeline raw-status --raw $(P20)/raw --default) || exit $$?; \
 		if [ "$$action" = simulate ]; then \
-			$(PY) -m pipeline simulate-study --out $(P20)/raw --participants 20 --select P20 --exposures-only --seed $(SEED) \
+			$(PY) -m pipeline simulate-study --raw $(P20)/raw --participants 20 --select P20 --exposures-only --seed $(SEED) \
 				$(if $(JOBS),--jobs $(JOBS)) || exit 1; \
 		fi; \
-		for s in extract metrics ratings; do \
-			$(PY) -m pipeline $$s --raw $(P20)/raw --out $(P20)/processed $(if $(JOBS),--jobs $(JOBS)) || exit 1; \
-		done; \
+		$(PY) -m pipeline extract --raw $(P20)/raw --out $(P20)/processed $(JOBS_ARG) || exit 1; \
+		$(PY) -m pipeline metrics --raw $(P20)/raw --out $(P20)/processed $(JOBS_ARG) || exit 1; \
+		$(PY) -m pipeline ratings --raw $(P20)/raw --out $(P20)/processed || exit 1; \
 	fi
 
-report: statistics transmissibility model-report discrepancy p20
-	$(PY) -m pipeline report $(STAGE_ARGS) --reports $(REPORTS) \
+report: extract transmissibility ratings statistics predicted model-report discrepancy p20
+	$(PY) -m pipeline report $(STAGE_ARGS) \
 		$$([ -f $(P20)/processed/ratings.parquet ] && echo --p20-ratings $(P20)/processed/ratings.parquet)
 
 # Where the 10-DOF model and the measured characterisation disagree, and which missing effects explain it
 # (reports/discrepancy/effects.json; skipped when the table, settings and code have not changed).
 discrepancy: transmissibility
-	$(PY) -m pipeline discrepancy --raw $(RAW) --measured $(OUT)/transmissibility.parquet \
-		--out $(REPORTS)/discrepancy
+	$(PY) -m pipeline discrepancy $(STAGE_ARGS)
 
 # The fast tests in parallel (one worker per core, a file per worker), then the slow ones (the hidden-effect
 # suite, the mixed-model recovery) in one process that prints their tables and runs its own workers.

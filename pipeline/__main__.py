@@ -22,46 +22,49 @@ from pipeline import __version__, config as config_mod
 from pipeline.errors import InputError
 from pipeline.io.layout import discover, require_inputs, require_outside
 from pipeline.parallel import EXECUTORS
-from pipeline.stages import extract, metrics, ratings, report, statistics, transmissibility
-from pipeline.stages.common import REJECTED, read_rejected, summary
+from pipeline.stages import statistics
+from pipeline.stages.common import REJECTED, read_rejected
+from pipeline.stages.registry import SETTINGS, STAGES, StageContext
 from pipeline.tables import WriteError
 
-ETL_STAGES = ("extract", "metrics", "transmissibility", "ratings")
-ALL_STAGES = ETL_STAGES + ("statistics", "model-report", "discrepancy", "report")
+FOLDERS = {
+    "raw": (Path("data/raw"), "raw study folder (read only)"),
+    "out": (Path("data/processed"), "folder for the Parquet tables"),
+    "reports": (Path("reports"), "folder for reports and figures"),
+}
 
 
-def _common(p: argparse.ArgumentParser, *, raw=True) -> None:
-    if raw:
-        p.add_argument("--raw", type=Path, default=Path("data/raw"), help="raw study folder (read only)")
-    p.add_argument("--out", type=Path, default=Path("data/processed"), help="folder for the Parquet tables")
-    p.add_argument("--jobs", type=int, default=None, help="worker processes (default: all cores)")
-    p.add_argument("--executor", choices=EXECUTORS, default="process", help="process pool or an existing Dask cluster")
-    p.add_argument("--scheduler", default=None, help="Dask scheduler address, with --executor dask")
-    p.add_argument("--strict", action="store_true", help="exit 1 if anything was rejected")
-    p.add_argument("--force", action="store_true", help="recompute even if the inputs have not changed")
+def _setting_flags(p: argparse.ArgumentParser, settings) -> None:
+    """The flags of the run settings a stage takes (``pipeline.stages.registry.SETTINGS``): one meaning each."""
+    for name in settings:
+        flag, help_ = f"--{name.replace('_', '-')}", SETTINGS[name]
+        if name == "jobs":
+            p.add_argument(flag, type=int, default=None, help=help_)
+        elif name == "executor":
+            p.add_argument(flag, choices=EXECUTORS, default="process", help=help_)
+            p.add_argument("--scheduler", default=None, help="Dask scheduler address, with --executor dask")
+        elif name == "weightings":
+            p.add_argument(flag, type=config_mod.parse_weightings, default=None,
+                           help=help_ + " (default: Wk vertical, Wd x/y, We angular)")
+        elif name == "p20_ratings":
+            p.add_argument(flag, type=Path, default=None, help=help_)
+        else:
+            p.add_argument(flag, action="store_true", help=help_)
 
 
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="python -m pipeline", description=__doc__.splitlines()[0])
     parser.add_argument("--version", action="version", version=f"pipeline {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    for name, help_ in [("extract", "read Dynosoft exports -> runs, channels, signals"),
-                        ("metrics", "ISO 2631-1 metrics per run, channel and weighting"),
-                        ("transmissibility", "H1 transmissibility at each run's stimulus frequency"),
-                        ("ratings", "rating sheets + participants -> ratings joined to seat metrics"),
-                        ("statistics", "discomfort curves, mixed-effects models, psychophysics, summary.json"),
-                        ("report", "predicted discomfort, figures and the self-contained reports/index.html"),
-                        ("all", "every stage in order")]:
-        p = sub.add_parser(name, help=help_)
-        _common(p)
-        if name in ("metrics", "all"):
-            p.add_argument("--weightings", type=config_mod.parse_weightings, default=None,
-                           help="weightings for every channel, e.g. Wk,Wd,We (default: Wk vertical, Wd x/y, We angular)")
-        if name in ("all", "report"):
-            p.add_argument("--reports", type=Path, default=Path("reports"), help="folder for reports and figures")
-            p.add_argument("--p20-ratings", type=Path, default=None,
-                           help="ratings.parquet of P20 simulated alone, for a simulated study without P20")
-        p.set_defaults(func=run_stages, stages=ALL_STAGES if name == "all" else (name,))
+    # one subcommand per stage of the registry, and `all`: every stage in the registry's order
+    for st in (*STAGES, None):
+        p = sub.add_parser(st.name if st else "all", help=st.help if st else "every stage in order")
+        for folder, (default, help_) in FOLDERS.items():
+            p.add_argument(f"--{folder}", type=Path, default=default, help=help_)
+        p.add_argument("--strict", action="store_true", help="exit 1 if anything was rejected or reported")
+        settings = st.settings if st else [k for k in SETTINGS if any(k in x.settings for x in STAGES)]
+        _setting_flags(p, settings)
+        p.set_defaults(func=run_stages, stages=(st,) if st else STAGES)
     p = sub.add_parser("check", help="compare a run's summary.json with an expected one; exit 1 on a difference")
     p.add_argument("--expected", type=Path, required=True, help="the expected summary.json")
     p.add_argument("--out", type=Path, default=Path("data/processed"), help="folder holding this run's summary.json")
@@ -94,46 +97,37 @@ def run_raw_status(args: argparse.Namespace) -> int:
 
 
 def run_stages(args: argparse.Namespace) -> int:
-    layout = discover(args.raw)
-    # every problem of the layout before any work: no silent empty run, no hour of extract before it
-    require_inputs(layout, exports="extract" in args.stages, sheets="ratings" in args.stages)
-    require_outside(args.raw, out=args.out, reports=getattr(args, "reports", None))
-    cfg = config_mod.load(args.raw)
+    """Run the chosen stages of the registry in order; exit status as :func:`main` says."""
+    names = {st.name for st in args.stages}
+    needs_raw = any(p.startswith("raw:") and not p.endswith("?") for st in args.stages for p in st.inputs)
+    layout = discover(args.raw) if needs_raw or args.raw.exists() else None  # model-report needs no study
+    if layout is not None:
+        # every problem of the layout before any work: no silent empty run, no hour of extract before it
+        require_inputs(layout, exports="extract" in names, sheets="ratings" in names)
+        require_outside(args.raw, out=args.out, reports=args.reports)
+    cfg = config_mod.load(args.raw) if layout is not None else config_mod.StudyConfig()
     args.out.mkdir(parents=True, exist_ok=True)
-    par = dict(jobs=args.jobs, executor=args.executor, scheduler=args.scheduler)
-    for stage in args.stages:
-        if stage in ETL_STAGES[1:] and not (args.out / "runs.parquet").exists():
-            raise InputError(str(args.out / "runs.parquet"), "", "not found: run `python -m pipeline extract` first")
-        if stage == "extract":
-            extract.run(layout, args.out, **par)
-        elif stage == "metrics":
-            metrics.run(args.out, cfg, weightings=getattr(args, "weightings", None), force=args.force, **par)
-        elif stage == "transmissibility":
-            transmissibility.run(args.out, cfg, force=args.force, **par)
-        elif stage == "ratings":
-            ratings.run(layout, args.out, force=args.force)
-        elif stage == "statistics":
-            if not (args.out / "ratings.parquet").exists():
-                raise InputError(str(args.out / "ratings.parquet"), "", "not found: run `python -m pipeline ratings` first")
-            statistics.run(args.out, cfg, force=args.force, jobs=args.jobs)
-        elif stage == "model-report":
-            from pipeline.dynamics.compare import write_report
-
-            paths = write_report(args.reports)
-            summary("model-report", tables_written=" ".join(p.name for p in paths))
-        elif stage == "discrepancy":
-            from pipeline.stages import discrepancy as discrepancy_stage
-
-            discrepancy_stage.run_configured(args.out / discrepancy_stage.INPUT,
-                                             args.reports / discrepancy_stage.FOLDER, cfg, force=args.force,
-                                             raw=args.raw)
-        elif stage == "report":
-            report.run(args.raw, args.out, args.reports, cfg, force=args.force, p20_ratings=args.p20_ratings)
+    ctx = StageContext(raw=args.raw, out=args.out, reports=args.reports, layout=layout, config=cfg,
+                       **{k: getattr(args, k) for k in ("jobs", "executor", "scheduler", "force", "weightings",
+                                                         "keep_going", "p20_ratings") if hasattr(args, k)})
+    failed = []
+    for st in args.stages:
+        for table in st.required():
+            if not (args.out / table).exists():
+                producer = next(x.name for x in STAGES if f"out:{table}" in x.outputs)
+                raise InputError(str(args.out / table), "", f"not found: run `python -m pipeline {producer}` first")
+        failed += [(st.name, item, why) for item, why in st.main(ctx).failed]
     rejected = read_rejected(args.out)
     if len(rejected):
         counts = rejected.groupby(["stage", "severity"]).size()
         print(f"{args.out / REJECTED}: " + ", ".join(f"{s} {sev} {n}" for (s, sev), n in counts.items())
               + " (every reason is there)")
+    for stage_name, item, why in failed:
+        print(f"{stage_name}: FAILED {item}: {why}", file=sys.stderr)
+    if failed and not getattr(args, "keep_going", False):
+        print(f"{len(failed)} item(s) failed (listed above and at the top of the report); everything else was "
+              "written. --keep-going exits 0 all the same.", file=sys.stderr)
+        return 1
     if args.strict and len(rejected):
         print(f"--strict: {len(rejected)} rejected or reported inputs (see {args.out / REJECTED})", file=sys.stderr)
         return 1

@@ -95,7 +95,7 @@ def test_simulate_study_refuses_any_file(tmp_path):
     (raw / "deep" / "er").mkdir(parents=True)
     (raw / "deep" / "er" / ".hidden").write_text("x")
     before = manifest(raw)
-    res = subprocess.run([sys.executable, "-m", "pipeline", "simulate-study", "--toy", "--out", str(raw)],
+    res = subprocess.run([sys.executable, "-m", "pipeline", "simulate-study", "--toy", "--raw", str(raw)],
                          capture_output=True, text=True)
     assert res.returncode == 2 and "is not empty (1 file(s): deep/er/.hidden)" in res.stderr
     assert manifest(raw) == before

@@ -1,25 +1,26 @@
-"""Command-line subcommands: ``models``, ``modes``, ``frf``, ``model-report``.
+"""Command-line subcommands: ``models``, ``modes``, ``frf`` (the ``model-report`` stage is in the registry).
 
 ``pipeline/__main__.py`` calls :func:`add_subcommands` on its subparsers; each
 subcommand sets ``func`` taking the argparse Namespace and returning an exit
-code (0 ok, 2 bad input, with the reason on stderr)::
+code; a bad input raises :class:`~pipeline.errors.InputError`, which the one
+handler in ``pipeline/__main__.py`` turns into exit 2 with the reason::
 
     python -m pipeline models [--json]
-    python -m pipeline modes --model full_car_7dof [--occupant ballast:51] [--damped] [--json] [--out m.parquet]
+    python -m pipeline modes --model full_car_7dof [--occupant ballast:51] [--damped] [--json] [--table m.parquet]
     python -m pipeline frf --model integrated_10dof --input heave --output seat --freq 0.25:20:0.25 \\
-        [--reference pad|floor|none] [--json] [--out f.parquet]
-    python -m pipeline model-report --reports reports
+        [--reference pad|floor|none] [--json] [--table f.parquet]
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
+from pipeline.errors import InputError
 
 from .assembly import assemble
 from .models import MODELS, build_model, default_params_path, model_catalogue
@@ -33,7 +34,7 @@ def _common(p: argparse.ArgumentParser, model: bool = True) -> None:
                        help="car models: human | ballast:<kg> | none (default: the model's own)")
     p.add_argument("--params", default=None, help="parameter file (default: pipeline/dynamics/params/thesis.toml)")
     p.add_argument("--json", action="store_true", help="print JSON instead of a table")
-    p.add_argument("--out", default=None, help="also write the table as Parquet to this file")
+    p.add_argument("--table", default=None, help="also write the table as Parquet to this file")
 
 
 def add_subcommands(subparsers) -> None:
@@ -57,19 +58,15 @@ def add_subcommands(subparsers) -> None:
                         "output (e.g. floor), or none (acceleration per unit input displacement, 1/s^2)")
     p.set_defaults(func=cmd_frf)
 
-    p = subparsers.add_parser("model-report", help="write the model-vs-thesis comparison tables")
-    p.add_argument("--reports", default="reports", help="output directory (default: reports)")
-    p.add_argument("--params", default=None, help="parameter file")
-    p.set_defaults(func=cmd_model_report)
 
 
 def _emit(df: pd.DataFrame, args, meta: dict, table: str, columns: list[str] | None = None) -> None:
-    if args.out:
+    if args.table:
         from pipeline.tables import provenance, sha256_file, write_table
 
         params = Path(args.params) if args.params else default_params_path()
         prov = provenance("dynamics", table, [{"path": str(params), "sha256": sha256_file(params)}], meta)
-        write_table(df, args.out, prov)
+        write_table(df, args.table, prov)
     if args.json:
         print(json.dumps({**meta, "rows": json.loads(df.to_json(orient="records"))}, indent=1))
     else:
@@ -78,16 +75,15 @@ def _emit(df: pd.DataFrame, args, meta: dict, table: str, columns: list[str] | N
         print((df[columns] if columns else df).to_string(index=False))
 
 
-def _fail(err: Exception) -> int:
-    print(f"error: {err}", file=sys.stderr)
-    return 2
+def _bad(command: str, err: ValueError) -> InputError:
+    return InputError(command, "", str(err))
 
 
 def cmd_models(args) -> int:
     try:
         df = pd.DataFrame(model_catalogue(args.params))
-    except (ValueError, OSError) as e:
-        return _fail(e)
+    except ValueError as e:
+        raise _bad("models", e) from None
     _emit(df, args, {"table": "models"}, "models", ["model", "thesis", "n_dof", "default_occupant", "parameters"])
     return 0
 
@@ -97,8 +93,8 @@ def cmd_modes(args) -> int:
         spec = build_model(args.model, occupant=args.occupant, params_file=args.params)
         asm = assemble(spec)
         df = damped_modes(asm) if args.damped else natural_modes(asm)
-    except (ValueError, OSError) as e:
-        return _fail(e)
+    except ValueError as e:
+        raise _bad("modes", e) from None
     cols = ["mode", "frequency_hz", "damped_frequency_hz", "damping_ratio", "label"] if args.damped else \
         ["mode", "frequency_hz", "label", "dominant_dof", "participation"]
     meta = {"model": args.model, "occupant": spec.parameters.get("occupant", "human"),
@@ -119,35 +115,11 @@ def cmd_frf(args) -> int:
             h = transmissibility(asm, f, args.input, args.output, reference=args.reference)
             out_kind = asm.outputs[args.output].kind
             unit = "ratio of accelerations" + (" (rad/rad)" if out_kind == "angular" else "")
-    except (ValueError, OSError) as e:
-        return _fail(e)
+    except ValueError as e:
+        raise _bad("frf", e) from None
     df = pd.DataFrame({"frequency_hz": f, "magnitude": np.abs(h), "phase_deg": np.degrees(np.angle(h)),
                        "real": h.real, "imag": h.imag})
     meta = {"model": args.model, "occupant": spec.parameters.get("occupant", "human"), "input": args.input,
             "output": args.output, "reference": args.reference, "unit": unit}
     _emit(df, args, meta, "frf", ["frequency_hz", "magnitude", "phase_deg"])
     return 0
-
-
-def cmd_model_report(args) -> int:
-    from .compare import write_report
-
-    try:
-        paths = write_report(args.reports, params_file=args.params)
-    except (ValueError, OSError) as e:
-        return _fail(e)
-    for p in paths:
-        print(p)
-    return 0
-
-
-def main_for_tests(argv: list[str]) -> int:
-    """Parse ``argv`` with only these subcommands and run it (for tests)."""
-    parser = argparse.ArgumentParser(prog="pipeline")
-    add_subcommands(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main_for_tests(sys.argv[1:]))

@@ -36,6 +36,7 @@ expected layout of a raw study folder:
 (see docs/formats/ in the repository)"""
 
 SHEET_SUFFIXES = (".csv", ".xlsx")
+SIMULATED_FILE = "SIMULATED.txt"  # a simulated study says so in its raw folder
 SHOWN = 5  # how many paths a message lists before "and N more"
 
 
@@ -100,6 +101,11 @@ def discover(raw_dir: str | Path) -> RawLayout:
     study = root / "study.toml"
     return RawLayout(root, exports, sheets, participants if participants.exists() else None,
                      study if study.exists() else None)
+
+
+def is_simulated(raw_dir: Path | None) -> bool:
+    """Whether a raw folder holds a SIMULATED study (its ``SIMULATED.txt``)."""
+    return raw_dir is not None and (Path(raw_dir) / SIMULATED_FILE).exists()
 
 
 def export_problem(layout: RawLayout) -> str | None:

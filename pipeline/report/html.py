@@ -30,6 +30,7 @@ h1{margin-top:.6em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-to
 .banner{background:#b00020;color:#fff;padding:.9em 1.2em;font-size:1.25em;font-weight:700;border-radius:4px;
 margin:1em 0;letter-spacing:.02em}
 .banner small{display:block;font-weight:400;font-size:.75em;margin-top:.3em}
+.failed{border:2px solid #b00020;background:#fff4f4;padding:.6em 1em;margin:1em 0;border-radius:4px}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5em .9em;margin:.8em 0}
 table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.85em}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:left;vertical-align:top}

@@ -15,8 +15,8 @@ TOY_PARTICIPANTS = 2
 def add_subcommands(subparsers) -> None:
     p = subparsers.add_parser("simulate-study",
                               help="write a SIMULATED raw study (truth car + psychophysics; see simulation_truth.json)")
-    p.add_argument("--out", type=Path, default=Path("data/raw"),
-                   help="raw folder to create: must not exist or hold no file at all (raw data is never modified)")
+    p.add_argument("--raw", type=Path, default=Path("data/raw"),
+                   help="raw study folder to write: must not exist or hold no file at all (raw data is never modified)")
     p.add_argument("--participants", type=int, default=None,
                    help=f"first N of the 24 participants (default {DEFAULT_PARTICIPANTS}; {TOY_PARTICIPANTS} with --toy)")
     p.add_argument("--seed", type=int, default=1)
@@ -42,11 +42,11 @@ def run_simulate_study(args: argparse.Namespace) -> int:
         raise InputError("--participants", "", f"must be between 1 and 24, got {args.participants}")
     select = [s.strip() for s in args.select.split(",") if s.strip()] if args.select else None
     extra = {"characterisation_modes": ()} if args.exposures_only else {}
-    done = write_study(args.out, participants=args.participants, seed=args.seed, jobs=args.jobs, select=select,
+    done = write_study(args.raw, participants=args.participants, seed=args.seed, jobs=args.jobs, select=select,
                        **extra)
     print(f"simulate-study: {done['exports']} exports ({done['characterisation']} characterisation, "
           f"{done['exposures']} exposures; {done['not_presented']} cells beyond the rig limits not presented), "
-          f"{done['participants']} participants, rating sheets and simulation_truth.json written to {args.out}")
+          f"{done['participants']} participants, rating sheets and simulation_truth.json written to {args.raw}")
     print(f"simulate-study: {done['seconds']:.1f} s, {done['runs_per_s']:.1f} runs/s, "
           f"{done['mb_per_s']:.1f} MB/s ({done['bytes'] / 1e6:.0f} MB)")
     print(BANNER)
@@ -59,7 +59,7 @@ def run_toy_study(args: argparse.Namespace) -> int:
     n = TOY_PARTICIPANTS if args.participants is None else args.participants
     if n < 1:
         raise InputError("--participants", "", "must be at least 1")
-    done = write_toy_study(args.out, participants=n, seed=args.seed)
-    print(f"simulate-study --toy: {done['exports']} exports, {done['participants']} participants written to {args.out}")
+    done = write_toy_study(args.raw, participants=n, seed=args.seed)
+    print(f"simulate-study --toy: {done['exports']} exports, {done['participants']} participants written to {args.raw}")
     print(BANNER)
     return 0

@@ -19,7 +19,9 @@ from pathlib import Path
 
 import pandas as pd
 
+from pipeline.config import DEFAULT_CHARACTERISATION_OCCUPANT
 from pipeline.errors import InputError
+from pipeline.io.layout import is_simulated
 from pipeline.stages.common import summary as summary_line
 from pipeline.tables import cache_key, sha256_file
 
@@ -51,7 +53,8 @@ def _current(effects: Path, key: str) -> bool:
         (effects.parent / f).exists() for f in doc.get("files", []))
 
 
-def run(measured: Path, dest: Path, *, occupant: str = "ballast:51", n_bootstrap: int = 19, seed: int = 0,
+def run(measured: Path, dest: Path, *, occupant: str = DEFAULT_CHARACTERISATION_OCCUPANT, n_bootstrap: int = 19,
+        seed: int = 0,
         max_effects: int = 3, all_rows: bool = False, figures: bool = True, force: bool = False,
         simulated: bool = False) -> dict:
     """Write ``dest/effects.json`` and the rest; print the verdict and one summary line.
@@ -108,8 +111,6 @@ def run_configured(measured: Path, dest: Path, config, *, force: bool = False, r
     if not d.enabled and not overrides.pop("ignore_disabled", False):
         summary_line(STAGE, status=f"disabled in {config.source or 'study.toml'} ([discrepancy] enabled = false)")
         return {"skipped": True, "verdict": None, "effects": None}
-    from pipeline.stages.report import is_simulated
-
     settings = {"occupant": d.occupant, "n_bootstrap": d.bootstrap, "max_effects": d.max_effects,
                 "simulated": is_simulated(raw)}
     settings.update({k: v for k, v in overrides.items() if v is not None})

@@ -5,8 +5,7 @@ Tables 7.2-7.4 (package data ``pipeline/reference/thesis_tables_7_2_to_7_4_predi
 another file may be given), computes :func:`pipeline.stats.predicted.predicted_dci` (the
 integrated 10-DOF model's seat response to the thesis's road input, read
 through our curves) and writes ``predicted_dci.parquet`` with provenance. Skipped
-when the table carries the cache key of the same inputs and settings. The
-report stage runs it too.
+when the table carries the cache key of the same inputs and settings.
 """
 
 from __future__ import annotations
@@ -26,12 +25,10 @@ INPUT = "discomfort_curves.parquet"
 TABLE = "predicted_dci"
 
 
-def run(out_dir: Path, reports_dir: Path | None = None, config=None, *, force: bool = False,
-        thesis_csv: Path | None = None, extrapolate: bool = True) -> dict:
+def run(out_dir: Path, *, force: bool = False, thesis_csv: Path | None = None, extrapolate: bool = True) -> dict:
     """Write ``out_dir/predicted_dci.parquet``; one summary line. Returns counts.
 
-    ``reports_dir`` and ``config`` are accepted for the stages' common signature and not used
-    (the road inputs and the model are the thesis's, :mod:`pipeline.stats.predicted`).
+    The road inputs and the model are the thesis's (:mod:`pipeline.stats.predicted`): no study setting.
     """
     out_dir = Path(out_dir)
     src = out_dir / INPUT

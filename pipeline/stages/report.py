@@ -2,8 +2,8 @@
 
 Reads (whatever of it exists) ``runs``, ``ratings``, ``rejected``,
 ``transmissibility``, the statistics tables and ``summary.json`` from the
-processed folder, runs the ``predicted`` stage (``predicted_dci.parquet``,
-:mod:`pipeline.stages.predicted`), draws the figures of
+processed folder (the ``predicted`` stage's ``predicted_dci.parquet`` among
+them: the registry runs it before), draws the figures of
 :mod:`pipeline.report.figures` (and those of :mod:`pipeline.report.simulation`
 when that module is importable and the data is simulated), and writes one
 HTML page with every figure embedded as a data URI, the counts, the key
@@ -28,15 +28,17 @@ import numpy as np
 import pandas as pd
 
 from pipeline import __version__
+from pipeline.config import DEFAULT_CHARACTERISATION_OCCUPANT
 from pipeline.report import figures as F
 from pipeline.report import html as H
+from pipeline.stats.mixed import fit_counts
+from pipeline.io.layout import SIMULATED_FILE, is_simulated
 from pipeline.stages.common import summary as summary_line
 from pipeline.tables import WriteError, atomic_write_bytes, cache_key, read_provenance, sha256_bytes, sha256_file
 
 STAGE = "report"
 INDEX = "index.html"
 FIGURES = "figures"
-SIMULATED_FILE = "SIMULATED.txt"
 TABLES = ("runs", "channels", "trial_metrics", "transmissibility", "ratings", "rejected", "discomfort_curves",
           "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance", "mixed_effects_fits", "power_law",
           "contours", "predicted_dci")
@@ -45,10 +47,6 @@ EXTRA_CSV = ("model_vs_thesis.csv",)
 #: the discrepancy stage's result, shown when present
 EFFECTS = "discrepancy/effects.json"
 MAX_REJECTIONS = 20
-
-
-def is_simulated(raw_dir: Path | None) -> bool:
-    return raw_dir is not None and (Path(raw_dir) / SIMULATED_FILE).exists()
 
 
 def _read(out_dir: Path, name: str) -> pd.DataFrame | None:
@@ -206,13 +204,14 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
     if tr is not None and (tr["kind"] == "characterisation").any():
         def _char(p):
             fmax = max(20.0, float(tr["frequency_hz"].max()))
-            model = F.model_transmissibility(np.linspace(0.25, fmax, 400), occupant="ballast:51")
+            model = F.model_transmissibility(np.linspace(0.25, fmax, 400), occupant=DEFAULT_CHARACTERISATION_OCCUPANT)
             return F.plot_transmissibility(tr, p, model, kind="characterisation",
                                            model_label="10-DOF model, 51 kg ballast", **sim)
         jobs.append(("transmissibility_characterisation.png",
                      "Measured transmissibility magnitude of the characterisation runs (51 kg ballast) - heave: "
                      "floor/pad, seat/pad, seat/floor; pitch and roll: the linear and angular paths - with the "
-                     "integrated 10-DOF model (occupant ballast:51) overlaid; reproduces thesis Figs 3.13-3.23.",
+                     f"integrated 10-DOF model (occupant {DEFAULT_CHARACTERISATION_OCCUPANT}) overlaid; reproduces "
+                     "thesis Figs 3.13-3.23.",
                      _char))
     if tr is not None and (tr["kind"] == "exposure").any():
         def _expo(p):
@@ -257,13 +256,9 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
     P20 simulated alone (``make p20``), for the figure beside the thesis's Table 5.1.
     Returns ``{"index", "figures", "failed", "simulated", "counts", "skipped"}``.
     """
-    from pipeline.stages import predicted as predicted_stage
-
     out_dir, reports_dir = Path(out_dir), Path(reports_dir)
     raw_dir = Path(raw_dir) if raw_dir is not None else None
     simulated = is_simulated(raw_dir)
-    if (out_dir / "discomfort_curves.parquet").exists():
-        predicted_stage.run(out_dir, reports_dir, config, force=force)
     cfg = config.as_dict() if hasattr(config, "as_dict") else {}
     sources = _sources(out_dir, raw_dir, reports_dir)
     if p20_ratings is not None and Path(p20_ratings).exists():
@@ -292,8 +287,9 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
             failed.append((name, f"{type(exc).__name__}: {exc}"))
             traceback.print_exc()
     c = counts(t.get("runs"), t.get("ratings"), t.get("rejected"))
+    # a page with a failed figure is never current: the next run tries again rather than passing in silence
     page = build_page(t, summ, c, fig_html, failed, simulated=simulated, raw_dir=raw_dir, out_dir=out_dir,
-                      reports_dir=reports_dir, key=key)
+                      reports_dir=reports_dir, key=f"{key}:incomplete" if failed else key)
     atomic_write_bytes(index, page.encode("utf-8"))
     index.chmod(0o644)  # a temporary file's 0600 would keep a browser run as another user out
     summary_line(STAGE, figures=len(made), figures_failed=len(failed), simulated="yes" if simulated else "no",
@@ -317,6 +313,11 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
         except OSError:
             pass
         top = (H.banner("SIMULATED DATA - these results are not measurements of any car or person", detail))
+    if failed:  # said first: a reader must not take a page with holes for a whole one
+        parts.append('<div class="failed" id="failed-items" role="alert"><strong>'
+                     + H.esc(f"{len(failed)} figure(s) could not be drawn (the command exits with status 1 unless "
+                               "--keep-going; the next run draws them again):")
+                     + "</strong>" + H.bullets(f"{n}: {e}" for n, e in failed) + "</div>")
     parts.append(H.paragraph(f"Ride-discomfort analysis of a four-post rig study (pipeline {__version__}). "
                              f"Tables from {out_dir}; raw folder {raw_dir if raw_dir is not None else '(not given)'}."))
 
@@ -350,9 +351,13 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                               "boundary", "boundary_components", "optimiser", "re_structure", "aic", "warnings",
                               "reason"] if c_ in fits.columns]
         flagged = fits[cols].copy()
-        flagged["_flag"] = ~fits["converged"].astype(bool) | fits["boundary"].astype(bool)
-        note = H.paragraph(f"{int((~fits['converged'].astype(bool)).sum())} not converged, "
-                           f"{int(fits['boundary'].astype(bool).sum())} with a variance on the boundary (highlighted).")
+        flagged["_flag"] = fits["status"].isin(["ok", "not converged"]) & (
+            ~fits["converged"].astype(bool) | fits["boundary"].astype(bool))
+        fc = fit_counts(fits)  # the statistics stage's line says the same numbers
+        note = H.paragraph(f"{fc['fitted']} models fitted: {fc['not_converged']} not converged, {fc['on_boundary']} "
+                           "with a variance on the boundary (highlighted); "
+                           + (f"{fc['not_fitted']} not fitted ({fc['why_not_fitted']})." if fc["not_fitted"]
+                              else "every model fitted."))
         add("Mixed-model fits", note, H.table(flagged.drop(columns="_flag").assign(flag=flagged["_flag"]), flag="flag"),
             anchor="fits")
     pr = t.get("predicted_dci")

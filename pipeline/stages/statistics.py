@@ -37,7 +37,7 @@ from pipeline.config import StudyConfig
 from pipeline.errors import InputError
 from pipeline.stages.common import read_rejected, summary as summary_line, update_rejected
 from pipeline.stats.curves import ACCEL, dci_by_frequency, discomfort_curves
-from pipeline.stats.mixed import mixed_models, not_fitted_causes
+from pipeline.stats.mixed import fit_counts, mixed_models
 from pipeline.stats.psychophysics import contours, power_law
 from pipeline.stats.summary import compare_summaries, counts_from, read_summary, summary, to_json
 from pipeline.tables import (atomic_write_bytes, cache_key, is_current, provenance, sha256_bytes, sha256_file,
@@ -125,18 +125,15 @@ def run(out_dir: Path, config: StudyConfig, *, force: bool = False, jobs: int | 
     summ["provenance"] = provenance(STAGE, "summary", sources, params)
     atomic_write_bytes(out_dir / SUMMARY, to_json(summ))
 
-    fits = res["mixed_effects_fits"]
-    fitted = fits[fits["status"].isin(["ok", "not converged"])]
-    causes = not_fitted_causes(fits)
-    why = ", ".join(f"{n} with {c}" if not c.startswith("failed") else f"{n} {c}" for c, n in causes.items())
+    fc = fit_counts(res["mixed_effects_fits"])
     summary_line(STAGE, ratings_read=len(ratings),
                  participants=int(ratings["participant"].nunique()) if len(ratings) else 0,
                  not_recorded=int(pd.to_numeric(ratings["rating"], errors="coerce").isna().sum()) if len(ratings) else 0,
-                 models_fitted=len(fitted), not_converged=int((~fitted["converged"]).sum()),
-                 on_boundary=int(fitted["boundary"].sum()),
-                 models_not_fitted=f"{len(fits) - len(fitted)} ({why})" if why else 0,
+                 models_fitted=fc["fitted"], not_converged=fc["not_converged"], on_boundary=fc["on_boundary"],
+                 models_not_fitted=f"{fc['not_fitted']} ({fc['why_not_fitted']})" if fc["not_fitted"] else 0,
                  reported=len(reported), tables_written=" ".join([*(f"{t}.parquet" for t in TABLES), SUMMARY]))
-    return {"tables": len(TABLES) + 1, "models": len(fits), "fitted": len(fitted), "reported": len(reported)}
+    return {"tables": len(TABLES) + 1, "models": len(res["mixed_effects_fits"]), "fitted": fc["fitted"],
+            "reported": len(reported)}
 
 
 def check(summary_path: str | Path, expected_path: str | Path, tolerances=None) -> int:

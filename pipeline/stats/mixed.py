@@ -360,6 +360,17 @@ _NOT_FITTED = (
 )
 
 
+def fit_counts(fits: pd.DataFrame) -> dict:
+    """The counts every place that reports on a fits table gives (stage line, report): models fitted,
+    of those not converged and with a variance on the boundary, models not fitted and why in words."""
+    fitted = fits[fits["status"].isin(["ok", "not converged"])]
+    causes = not_fitted_causes(fits)
+    return {"fitted": len(fitted), "not_converged": int((~fitted["converged"].astype(bool)).sum()),
+            "on_boundary": int(fitted["boundary"].astype(bool).sum()), "not_fitted": len(fits) - len(fitted),
+            "why_not_fitted": ", ".join(f"{n} with {c}" if not c.startswith("failed") else f"{n} {c}"
+                                        for c, n in causes.items())}
+
+
 def not_fitted_causes(fits: pd.DataFrame) -> dict[str, int]:
     """How many models of a fits table were not fitted, by cause in words (``failed`` models as one cause).
 

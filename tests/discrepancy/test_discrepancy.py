@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import argparse
 import json
 from dataclasses import replace
 
@@ -222,18 +221,15 @@ def test_human_occupant_baseline_and_seat_mode(skeleton):
 
 
 def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
-    from pipeline.discrepancy.cli import add_subcommands
+    from pipeline.__main__ import main
 
     sk = E.design(FREQS, (80.0,))
     tyre = E.get_effect("tyre_damping", ctx)
     tab = E.synthesise(ctx, [(tyre, (600.0,))], sk, sigma=0.03, seed=2)
     f = tmp_path / "measured.csv"
     tab.to_csv(f, index=False)
-    ap = argparse.ArgumentParser()
-    add_subcommands(ap.add_subparsers(dest="command"))
-    args = ap.parse_args(["discrepancy", "--measured", str(f), "--occupant", "ballast:51", "--out",
-                          str(tmp_path / "out"), "--seed", "1", "--bootstrap", "2"])
-    assert args.func(args) == 0
+    assert main(["discrepancy-table", "--measured", str(f), "--occupant", "ballast:51", "--reports",
+                 str(tmp_path / "out"), "--seed", "1", "--bootstrap", "2"]) == 0
     doc = json.loads((tmp_path / "out" / "effects.json").read_text())
     for k in ("baseline_gap", "steps", "rejected", "final_gap", "noise", "verdict"):
         assert k in doc
@@ -243,8 +239,7 @@ def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
     assert doc["final_gap"]["gap"] < doc["baseline_gap"]["gap"]
     assert (tmp_path / "out" / "residuals.csv").exists()
     assert list((tmp_path / "out" / "figures").glob("*.png"))
-    bad = ap.parse_args(["discrepancy", "--measured", str(tmp_path / "nope.csv"), "--out", str(tmp_path / "o2")])
-    assert bad.func(bad) == 2
+    assert main(["discrepancy-table", "--measured", str(tmp_path / "nope.csv"), "--reports", str(tmp_path / "o2")]) == 2
 
 
 def test_a_wrong_uncertain_parameter_is_named_by_the_calibration(ctx, skeleton):

@@ -1,10 +1,10 @@
-"""The dynamics subcommands through argparse."""
+"""The dynamics subcommands, through the one command line."""
 
 import json
 
 import pandas as pd
 
-from pipeline.dynamics.cli import main_for_tests
+from pipeline.__main__ import main as main_for_tests
 
 
 def test_models(capsys):
@@ -15,7 +15,7 @@ def test_models(capsys):
 
 def test_modes_json_and_parquet(capsys, tmp_path):
     out_file = tmp_path / "modes.parquet"
-    assert main_for_tests(["modes", "--model", "full_car_7dof", "--json", "--out", str(out_file)]) == 0
+    assert main_for_tests(["modes", "--model", "full_car_7dof", "--json", "--table", str(out_file)]) == 0
     data = json.loads(capsys.readouterr().out)
     assert data["model"] == "full_car_7dof" and len(data["rows"]) == 7
     assert [r["label"] for r in data["rows"]][:3] == ["heave", "pitch", "roll"]
@@ -30,7 +30,7 @@ def test_damped_modes_table(capsys):
 
 def test_frf_json(capsys, tmp_path):
     args = ["frf", "--model", "integrated_10dof", "--input", "heave", "--output", "seat", "--freq", "0.25:20:0.25",
-            "--json", "--out", str(tmp_path / "f.parquet")]
+            "--json", "--table", str(tmp_path / "f.parquet")]
     assert main_for_tests(args) == 0
     data = json.loads(capsys.readouterr().out)
     assert len(data["rows"]) == 80 and data["reference"] == "pad"

@@ -58,11 +58,11 @@ def test_cli_registers_simulate_study_and_refuses_existing_exports(tmp_path, cap
                 exposure_frequencies={"heave": (5.0,)}, levels=(1,))
     parser = argparse.ArgumentParser()
     add_subcommands(parser.add_subparsers(dest="command"))
-    args = parser.parse_args(["simulate-study", "--out", str(tmp_path / "raw"), "--participants", "6", "--seed", "2"])
+    args = parser.parse_args(["simulate-study", "--raw", str(tmp_path / "raw"), "--participants", "6", "--seed", "2"])
     assert args.participants == 6 and args.seed == 2
     with pytest.raises(InputError, match="immutable"):
         args.func(args)
-    bad = parser.parse_args(["simulate-study", "--out", str(tmp_path / "new"), "--participants", "25"])
+    bad = parser.parse_args(["simulate-study", "--raw", str(tmp_path / "new"), "--participants", "25"])
     with pytest.raises(InputError):
         bad.func(bad)
 

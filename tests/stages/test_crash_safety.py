@@ -36,13 +36,13 @@ PLAN = [("extract", 4), ("metrics", 4), ("statistics", 4), ("report", 3)]
 # where in a stage a kill lands: this fraction of its duration in the reference run. Not up to 1: the
 # trials' stages run up to twice as fast or slow as the reference's on a loaded 2-core machine.
 DELAY_FRACTION = (0.03, 0.6)
-# the stage printing each summary line, in order ('predicted' is printed inside the report stage)
-LINES = ["extract", "metrics", "transmissibility", "ratings", "statistics", "model-report", "discrepancy",
-         "predicted", "report"]
+# the stage printing each summary line, in the registry's order (pipeline.stages.registry.STAGES)
+LINES = ["extract", "metrics", "transmissibility", "ratings", "statistics", "predicted", "model-report",
+         "discrepancy", "report"]
 # the stage running after the last summary line seen (None: nothing printed yet)
 RUNNING_AFTER = {None: "extract", "extract": "metrics", "metrics": "transmissibility",
-                 "transmissibility": "ratings", "ratings": "statistics", "statistics": "model-report",
-                 "model-report": "discrepancy", "discrepancy": "report", "predicted": "report",
+                 "transmissibility": "ratings", "ratings": "statistics", "statistics": "predicted",
+                 "predicted": "model-report", "model-report": "discrepancy", "discrepancy": "report",
                  "report": "finished"}
 # the line after which each target stage runs (extract: the moment OUT/signals appears, see _start_marker)
 BEFORE = {"extract": None, "metrics": "extract", "statistics": "ratings", "report": "discrepancy"}

@@ -128,7 +128,7 @@ def test_rerun_is_skipped_and_force_redraws(built, capsys):
     res = report.run(raw, out, rep, config_mod.load(raw))
     assert res["skipped"]
     assert "up to date" in capsys.readouterr().out
-    p = predicted.run(out, None)
+    p = predicted.run(out)
     assert p["skipped"]
     (rep / "figures" / "dci_by_frequency.png").unlink()  # a figure gone: redrawn
     res = report.run(raw, out, rep, config_mod.load(raw))
@@ -162,3 +162,31 @@ def test_a_failing_figure_is_reported_and_the_page_still_written(built, tmp_path
     page = res["index"].read_text(encoding="utf-8")
     assert "could not be drawn" in page and "contour &lt;boom&gt;" in page
     assert page.count("<img") == len(res["figures"]) > 5
+
+
+def test_a_broken_figure_fails_the_stage_loudly(built, tmp_path, monkeypatch, capsys):
+    """A figure that cannot be drawn: everything else is written, the page lists it at the top, exit 1;
+    --keep-going exits 0 with the same page; the next run tries the figure again."""
+    from pipeline.__main__ import main
+    from pipeline.report import figures as F
+
+    raw, out, _, _ = built
+    rep = tmp_path / "reports"
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("deliberately broken for the test")
+
+    monkeypatch.setattr(F, "plot_dci_by_frequency", broken)
+    argv = ["report", "--raw", str(raw), "--out", str(out), "--reports", str(rep)]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "report: FAILED dci_by_frequency.png: RuntimeError: deliberately broken for the test" in err
+    page = (rep / "index.html").read_text(encoding="utf-8")
+    top = page.index('id="failed-items"')
+    assert top < page.index('id="counts"') and "dci_by_frequency.png" in page[top:top + 600]
+    assert len(list((rep / "figures").glob("*.png"))) >= 11  # the other figures are drawn
+    assert main([*argv, "--keep-going"]) == 0  # not skipped as "up to date": the failed figure is tried again
+    assert "FAILED dci_by_frequency.png" in capsys.readouterr().err
+    monkeypatch.undo()
+    assert main(argv) == 0
+    assert 'id="failed-items"' not in (rep / "index.html").read_text(encoding="utf-8")
