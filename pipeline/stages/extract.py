@@ -14,6 +14,8 @@ and duplicated ``Test@id`` go to ``rejected.parquet``.
 from __future__ import annotations
 
 import hashlib
+import json
+import os
 import re
 from collections import defaultdict
 from pathlib import Path
@@ -29,9 +31,9 @@ from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
-from pipeline.stages import metrics
-from pipeline.stages.common import load_run, rejection_rows, summary, update_rejected, writing
-from pipeline.tables import StreamingTable, temporary_path, pandas_schema, provenance, read_provenance, sha256_file, write_table
+from pipeline.stages import metrics, transmissibility
+from pipeline.stages.common import load_run, rejection_rows, stage_rejections, summary, update_rejected, writing
+from pipeline.tables import StreamingTable, atomic_write_bytes, temporary_path, pandas_schema, provenance, read_provenance, sha256_file, write_table
 
 STAGE = "extract"
 SIGNALS_DIR = "signals"
@@ -113,20 +115,52 @@ def declared_trial_id(data: bytes) -> str | None:
         return None
 
 
+def _rows_missing(target: Path, run: dict, metrics_settings, trans_key) -> tuple[bool, bool]:
+    """Whether the run's metric rows / transmissibility rows for these settings are not stored yet."""
+    m = metrics_settings is not None and not metrics.cache_file(target, metrics_settings[2]).exists()
+    t = (trans_key is not None and transmissibility.analysed(run)
+         and not transmissibility.cache_file(target, trans_key).exists())
+    return m, t
+
+
+def _store_rows(target: Path, run: dict, channels: list[dict], signals: dict, metrics_settings, trans_key,
+                which: tuple[bool, bool] = (True, True)) -> None:
+    """The run's metric and transmissibility rows, from its stored (float32 as float64) signals."""
+    if metrics_settings is not None and which[0]:
+        metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
+    if trans_key is not None and which[1]:
+        transmissibility.cache_run_rows(target, run, channels, signals, metrics_settings[1], trans_key)
+
+
+def cached_result(target: Path, sha: str, rel: str, metrics_settings, trans_key,
+                  compute: bool = True) -> dict | None:
+    """The worker's result for an export whose signals are stored under its hash (None if they are not):
+    its run and channel records from the signals file's metadata, and any rows not stored yet
+    (``compute=False``: None when some are not stored, for a worker to compute them)."""
+    cached = read_provenance(target) if target.exists() else None
+    if not (cached and cached.get("run", {}).get("source_sha256") == sha):
+        return None
+    run = dict(cached["run"], source_file=rel)
+    missing = _rows_missing(target, run, metrics_settings, trans_key)
+    if any(missing) and not compute:
+        return None
+    if any(missing):
+        # signals stored but not all their rows (a run killed in between, new code): the rows, from them
+        _run, channels, signals = load_run(target)
+        with writing(target):
+            _store_rows(target, run, channels, signals, metrics_settings, trans_key, missing)
+    return {"run": run, "channels": channel_batch(cached["channels"]), "cached": True, "sha256": sha}
+
+
 def _extract_file(task: tuple, data: bytes) -> dict:
     _path, rel, signals_dir, metrics_settings = task
+    trans_key = _trans_key(metrics_settings)
     sha = hashlib.sha256(data).hexdigest()
     signals_rel = f"{SIGNALS_DIR}/{sha[:32]}.parquet"
     target = Path(signals_dir).parent / signals_rel
-    cached = read_provenance(target) if target.exists() else None
-    if cached and cached.get("run", {}).get("source_sha256") == sha:
-        run = dict(cached["run"], source_file=rel)
-        if metrics_settings is not None and not metrics.cache_file(target, metrics_settings[2]).exists():
-            # signals stored but not their metric rows (a run killed in between): the rows, from them
-            _run, channels, signals = load_run(target)
-            with writing(target):
-                metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
-        return {"run": run, "channels": channel_batch(cached["channels"]), "cached": True}
+    hit = cached_result(target, sha, rel, metrics_settings, trans_key)
+    if hit is not None:
+        return hit
     export = parse_export(data, source=rel)
     run = run_record(export, rel, sha, signals_rel)
     channels = channel_records(export)
@@ -139,11 +173,16 @@ def _extract_file(task: tuple, data: bytes) -> dict:
         # and nothing filters signals by value, so no min/max statistics (a quarter of the write).
         write_table(table, target, prov, compression="lz4", use_dictionary=False, write_statistics=False)
         if metrics_settings is not None:
-            # One pass: the run's metric rows while its signals are in memory, from the stored
-            # (float32) values, so that they are exactly what the metrics stage would compute.
+            # One pass: the run's metric and transmissibility rows while its signals are in memory, from
+            # the stored (float32) values, so that they are exactly what those stages would compute.
             signals = {name: values.astype(np.float64) for name, values in stored.items()}
-            metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
-    return {"run": run, "channels": channel_batch(channels), "cached": False}
+            _store_rows(target, run, channels, signals, metrics_settings, trans_key)
+    return {"run": run, "channels": channel_batch(channels), "cached": False, "sha256": sha}
+
+
+def _trans_key(metrics_settings) -> str | None:
+    """The transmissibility rows' settings key (the seat reference travels with the metrics settings)."""
+    return transmissibility.run_parameters_key(metrics_settings[1]) if metrics_settings is not None else None
 
 
 def channel_batch(channels: list[dict]) -> pa.RecordBatch:
@@ -220,25 +259,113 @@ def _metrics_settings(layout: RawLayout, config: StudyConfig | None):
             metrics.run_parameters_key(config))
 
 
+MANIFEST = "manifest.json"  # signals/manifest.json: export -> (size, mtime_ns, sha256); --verify ignores it
+
+
+def read_manifest(signals_dir: Path, raw_root: Path) -> dict[str, tuple[int, int, str]]:
+    """relative path -> (size, mtime_ns, sha256) of the exports hashed by the last run on this raw folder."""
+    try:
+        doc = json.loads((Path(signals_dir) / MANIFEST).read_text(encoding="utf-8"))
+        if doc.get("version") != 1 or doc.get("raw") != str(Path(raw_root).resolve()):
+            return {}
+        return {rel: (int(size), int(mtime), str(sha)) for rel, (size, mtime, sha) in doc["files"].items()}
+    except (OSError, ValueError, KeyError, TypeError):
+        return {}
+
+
+def write_manifest(signals_dir: Path, raw_root: Path, files: dict[str, tuple[int, int, str]]) -> None:
+    doc = {"version": 1, "raw": str(Path(raw_root).resolve()), "files": dict(sorted(files.items()))}
+    data = json.dumps(doc, indent=0).encode("utf-8")
+    path = Path(signals_dir) / MANIFEST
+    try:
+        if path.read_bytes() == data:  # unchanged: not rewritten
+            return
+    except OSError:
+        pass
+    atomic_write_bytes(path, data)
+
+
+def _stat(path: Path) -> tuple[int, int] | None:
+    try:
+        st = os.stat(path)
+    except OSError:
+        return None
+    return st.st_size, st.st_mtime_ns
+
+
+def _up_to_date(layout: RawLayout, out_dir: Path, tasks: list, known: list[str], settings, trans_key) -> bool:
+    """Whether runs.parquet and channels.parquet were written from exactly these exports (every one
+    unchanged by the manifest), rating sheets, settings and code, and every run's signals and rows
+    are stored: then there is nothing to do."""
+    sources = [{"path": task[1], "sha256": sha} for task, sha in zip(tasks, known)]
+    sources += [{"path": layout.relative(p), "sha256": sha256_file(p)} for p in layout.rating_sheets]
+    key = provenance(STAGE, "runs", sources, {"raw": str(layout.root)})["cache_key"]
+    for table in ("runs.parquet", "channels.parquet"):
+        prov = read_provenance(out_dir / table) if (out_dir / table).exists() else None
+        if not prov or prov.get("cache_key") != key:
+            return False
+    if sum(stage_rejections(out_dir, STAGE).values()):  # a rejection is said again by a run that reads
+        return False
+    for sha in known:
+        target = out_dir / SIGNALS_DIR / f"{sha[:32]}.parquet"
+        if not target.exists():
+            return False
+    runs = pd.read_parquet(out_dir / "runs.parquet", columns=["signals_file", "wave_type", "mode"])
+    for f, wave, mode in zip(runs["signals_file"], runs["wave_type"], runs["mode"]):
+        if any(_rows_missing(out_dir / f, {"wave_type": wave, "mode": mode}, settings, trans_key)):
+            return False
+    return True
+
+
 def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", scheduler=None,
-        config: StudyConfig | None = None) -> dict:
-    """``config``: the settings whose metric rows the workers compute in the same pass (default: study.toml)."""
+        config: StudyConfig | None = None, verify: bool = False, force: bool | None = None) -> dict:
+    """``config``: the settings whose metric rows the workers compute in the same pass (default: study.toml).
+
+    An export whose size and modification time are those of the manifest (``signals/manifest.json``)
+    is not read again: its hash is the manifest's, and its records come from its signals file.
+    ``verify=True`` reads and hashes every export all the same. ``force=False``: when every export is
+    unchanged and the tables, signals and rows are those of the same inputs, settings and code, nothing
+    is written ("up to date"); None (the default) or True: the tables are written again.
+    """
     out_dir = Path(out_dir)
     signals_dir = out_dir / SIGNALS_DIR
     signals_dir.mkdir(parents=True, exist_ok=True)
     settings = _metrics_settings(layout, config)
-    tasks = [(str(p), layout.relative(p), str(signals_dir), settings) for p in layout.exports]
+    trans_key = _trans_key(settings)
+    manifest = {} if verify else read_manifest(signals_dir, layout.root)
+    tasks, stats = [], []
+    for p in layout.exports:
+        rel = layout.relative(p)
+        tasks.append((str(p), rel, str(signals_dir), settings))
+        stats.append(_stat(p))
+    known = []  # per task: the manifest's hash when the export's size and mtime are unchanged
+    for (_p, rel, _d, _s), st in zip(tasks, stats):
+        entry = manifest.get(rel)
+        known.append(entry[2] if entry is not None and st is not None and entry[:2] == st else None)
+    if force is False and all(sha is not None for sha in known) and _up_to_date(layout, out_dir, tasks, known, settings, trans_key):
+        n = len(tasks)
+        summary(STAGE, files_read=0, runs=n, rejected=0, unchanged_exports_not_reparsed=n,
+                **{"unchanged exports not re-read": n}, status="up to date, not recomputed")
+        return {"runs": n, "rejected": 0, "skipped": True}
     # Each run's channel records go to a spill file as they come (memory: one row per run),
     # one Arrow batch per run, read back by position in the tables' order.
     spill = str(temporary_path(out_dir / "channels.parquet"))
     try:
-        runs, rejected, cached = [], [], 0
+        runs, rejected, cached, not_reread, hashed = [], [], 0, 0, {}
+        # an unchanged export whose signals and rows are all stored: its records from the signals file here
+        hits = [cached_result(signals_dir / f"{sha[:32]}.parquet", sha, task[1], settings, trans_key, compute=False)
+                if sha is not None else None for task, sha in zip(tasks, known)]
+        results = map_items(extract_file, [t for t, h in zip(tasks, hits) if h is None], jobs=jobs,
+                            executor=executor, scheduler=scheduler, desc=STAGE)
         with writing(out_dir / "channels.parquet"), pa.ipc.new_file(spill, CHANNEL_RECORD_SCHEMA) as spill_writer:
-            for res in map_items(extract_file, tasks, jobs=jobs, executor=executor, scheduler=scheduler,
-                                 desc=STAGE):
+            for task, st, hit in zip(tasks, stats, hits):
+                res = hit if hit is not None else next(results)
+                not_reread += hit is not None
                 if "rejected" in res:
                     rejected.append(res["rejected"])
                     continue
+                if st is not None:
+                    hashed[task[1]] = (*st, res["sha256"])
                 cached += res["cached"]
                 runs.append(res["run"])  # run i's channels are batch i
                 spill_writer.write_batch(res["channels"])
@@ -252,19 +379,24 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     finally:
         Path(spill).unlink(missing_ok=True)
     update_rejected(out_dir, STAGE, rejected)
+    write_manifest(signals_dir, layout.root, hashed)
 
     # signals/<sha>.parquet and the metric rows signals/<sha>.metrics-<key>.arrow of the runs kept,
     # those rows only for the current settings
     keep = {Path(f).stem for f in runs_df["signals_file"]}
     rows_for = {metrics.cache_file(Path(f), settings[2]).name for f in runs_df["signals_file"]} if settings else None
+    trans_for = ({transmissibility.cache_file(Path(f), trans_key).name for f in runs_df["signals_file"]}
+                 if trans_key else None)
     for stale in signals_dir.glob("*"):
         name = stale.name
-        if not stale.is_file() or name.startswith("."):
+        if not stale.is_file() or name.startswith(".") or name == MANIFEST:
             continue
-        if name.split(".")[0] not in keep or (rows_for is not None and ".metrics-" in name and name not in rows_for):
+        if name.split(".")[0] not in keep or (rows_for is not None and ".metrics-" in name and name not in rows_for) \
+                or (trans_for is not None and ".transmissibility-" in name and name not in trans_for):
             stale.unlink()
-    summary(STAGE, files_read=len(tasks), runs=len(runs_df), rejected=len(rejected),
-            unchanged_exports_not_reparsed=cached, tables_written="runs.parquet channels.parquet signals/")
+    summary(STAGE, files_read=len(tasks) - not_reread, runs=len(runs_df), rejected=len(rejected),
+            unchanged_exports_not_reparsed=cached, **{"unchanged exports not re-read": not_reread},
+            tables_written="runs.parquet channels.parquet signals/")
     return {"runs": len(runs_df), "rejected": len(rejected)}
 
 

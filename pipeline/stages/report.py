@@ -19,6 +19,7 @@ names exists (``force=True`` redraws).
 from __future__ import annotations
 
 import json
+import os
 import re
 import traceback
 from pathlib import Path
@@ -247,6 +248,75 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
     return jobs
 
 
+#: the tables each figure reads (its cache key's sources); a figure not named here depends on every input
+FIGURE_INPUTS = {
+    "ratings_vs_seat_": ("ratings.parquet", "discomfort_curves.parquet"),
+    "mean_curves_": ("discomfort_curves.parquet",),
+    "dci_by_frequency.png": ("dci_by_frequency.parquet",),
+    "fixed_effects_slope.png": ("mixed_effects_fixed.parquet",),
+    "variance_components.png": ("mixed_effects_variance.parquet",),
+    "contours_vs_iso.png": ("contours.parquet",),
+    "predicted_dci.png": ("predicted_dci.parquet",),
+    "transmissibility_": ("transmissibility.parquet",),
+    "sim_p20_vs_thesis.png": ("ratings.parquet", "p20/ratings.parquet"),
+    "sim_transmissibility_vs_model.png": ("transmissibility.parquet",),
+}
+FIGURE_KEYS = "figure-keys.json"  # reports/figures/: figure -> the key of the inputs it was drawn from
+
+
+def figure_key(name: str, caption: str, sources: list[dict], cfg: dict, simulated: bool) -> str:
+    """Hash of what one figure is drawn from: its tables' hashes, the code, the settings, its caption."""
+    wanted = next((v for k, v in FIGURE_INPUTS.items() if name == k or (k.endswith("_") and name.startswith(k))),
+                  None)
+    mine = [s for s in sources if wanted is None or s["path"] in wanted or s["path"] == SIMULATED_FILE]
+    return cache_key(STAGE + "-figure", {"figure": name, "caption": caption, "config": cfg,
+                                         "simulated": simulated}, mine)
+
+
+def _read_figure_keys(figdir: Path) -> dict:
+    try:
+        doc = json.loads((figdir / FIGURE_KEYS).read_text(encoding="utf-8"))
+        return doc if isinstance(doc, dict) else {}
+    except (OSError, ValueError):
+        return {}
+
+
+def _write_figure_keys(figdir: Path, keys: dict) -> None:
+    atomic_write_bytes(figdir / FIGURE_KEYS, json.dumps(keys, sort_keys=True, indent=0).encode("utf-8"))
+
+
+_JOBS: list = []  # the figure jobs, for forked workers (closures are not picklable)
+
+
+def _draw_one(i: int, figdir: Path) -> str | None:
+    """Draw figure ``i`` of :data:`_JOBS`; None, or the reason it failed (a WriteError propagates)."""
+    name, _caption, fn = _JOBS[i]
+    try:
+        fn(figdir / name)
+        return None
+    except WriteError:  # a full disk or a read-only folder is no figure's fault: the stage stops, named
+        raise
+    except Exception as exc:  # a figure that fails is reported on the page; the stage carries on
+        traceback.print_exc()
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _draw_figures(jobs: list, todo: list[int], figdir: Path, workers: int = 2) -> dict[int, str | None]:
+    """Draw figures ``todo`` of ``jobs``: index -> None or why it failed. In forked processes when there
+    are several (each figure is drawn alone in its process, so its bytes are those of a serial draw)."""
+    global _JOBS
+    _JOBS = jobs
+    try:
+        import multiprocessing as mp
+        n = min(workers, len(todo), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
+        if n < 2 or "fork" not in mp.get_all_start_methods():
+            return {i: _draw_one(i, figdir) for i in todo}
+        with mp.get_context("fork").Pool(n) as pool:
+            return dict(zip(todo, pool.starmap(_draw_one, [(i, figdir) for i in todo], chunksize=1)))
+    finally:
+        _JOBS = []
+
+
 def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, force: bool = False,
         p20_ratings: Path | None = None) -> dict:
     """Write ``reports_dir/figures/*.png`` and ``reports_dir/index.html``; one summary line.
@@ -274,27 +344,40 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
     figdir = reports_dir / FIGURES
     figdir.mkdir(parents=True, exist_ok=True)
     made, failed, fig_html = [], [], []
-    for name, caption, fn in _figure_jobs(t, simulated, out_dir, p20_ratings):
+    jobs = _figure_jobs(t, simulated, out_dir, p20_ratings)
+    # a figure whose inputs (the tables it reads, the code, the settings) are those it was drawn from is not
+    # drawn again; the others are drawn, in parallel when there are several
+    known = _read_figure_keys(figdir)
+    keys = {name: figure_key(name, caption, sources, cfg, simulated) for name, caption, _fn in jobs}
+    todo = [i for i, (name, _c, _f) in enumerate(jobs)
+            if force or known.get(name) != keys[name] or not (figdir / name).exists()]
+    errors = _draw_figures(jobs, todo, figdir)
+    drawn = {}
+    for i, (name, caption, _fn) in enumerate(jobs):
         path = figdir / name
+        if errors.get(i):
+            failed.append((name, errors[i]))
+            continue
         try:
-            fn(path)
             png = path.read_bytes()
-            fig_html.append(H.figure(png, caption, name=name))
-            made.append(path)
-        except WriteError:  # a full disk or a read-only folder is no figure's fault: the stage stops, named
-            raise
-        except Exception as exc:  # a figure that fails is reported on the page; the stage carries on
+        except FileNotFoundError as exc:  # drawn but gone: this figure's failure, redrawn next time
             failed.append((name, f"{type(exc).__name__}: {exc}"))
-            traceback.print_exc()
+            continue
+        fig_html.append(H.figure(png, caption, name=name))
+        made.append(path)
+        drawn[name] = keys[name]
+    _write_figure_keys(figdir, drawn)
     c = counts(t.get("runs"), t.get("ratings"), t.get("rejected"))
     # a page with a failed figure is never current: the next run tries again rather than passing in silence
     page = build_page(t, summ, c, fig_html, failed, simulated=simulated, raw_dir=raw_dir, out_dir=out_dir,
                       reports_dir=reports_dir, key=f"{key}:incomplete" if failed else key)
     atomic_write_bytes(index, page.encode("utf-8"))
     index.chmod(0o644)  # a temporary file's 0600 would keep a browser run as another user out
-    summary_line(STAGE, figures=len(made), figures_failed=len(failed), simulated="yes" if simulated else "no",
+    summary_line(STAGE, figures=len(made), figures_failed=len(failed), figures_redrawn=len(todo),
+                 figures_unchanged_not_redrawn=len(jobs) - len(todo), simulated="yes" if simulated else "no",
                  page=str(index))
-    return {"index": index, "figures": made, "failed": failed, "simulated": simulated, "counts": c, "skipped": False}
+    return {"index": index, "figures": made, "failed": failed, "simulated": simulated, "counts": c, "skipped": False,
+            "redrawn": [jobs[i][0] for i in todo]}
 
 
 def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed: list[tuple[str, str]], *,

@@ -26,17 +26,19 @@ corner).
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 
 from pipeline.config import StudyConfig
 from pipeline.parallel import map_items
 from pipeline.signal.metrics import steady_slice
 from pipeline.signal.transfer import h1_at_frequency, line_amplitudes
 from pipeline.stages.common import derived_channels, levels_digest, load_run, summary, update_rejected
-from pipeline.tables import cache_key, is_current, provenance, write_table
+from pipeline.tables import META_KEY, atomic_write_bytes, cache_key, is_current, provenance, write_table
 
 STAGE = "transmissibility"
 OUTPUT = "transmissibility.parquet"
@@ -67,10 +69,22 @@ def path_unit(out: str, inp: str) -> str:
     return "m/rad" if lin(out) else "rad/m"
 
 
-def transmissibility_for_run(task: tuple[str, tuple[float, float], float]) -> list[dict]:
-    """Worker: rows for one run's paths (empty when the run's mode defines none)."""
-    signals_file, seat_reference, min_block_s = task
-    run, channels, signals = load_run(Path(signals_file))
+ROW_COLUMNS = ["trial_id", "path", "output_channel", "input_channel", "magnitude", "phase_deg", "coherence",
+               "n_blocks", "line_fraction", "unit", *PATTERN_COLUMNS]
+_S, _F, _I = pa.string(), pa.float64(), pa.int64()
+ROW_SCHEMA = pa.schema([(c, _S if c in ("trial_id", "path", "output_channel", "input_channel", "unit")
+                         else _I if c == "n_blocks" else _F) for c in ROW_COLUMNS])
+MIN_BLOCK_S = 1.0  # the stage's default block length (s)
+
+
+def analysed(run: dict) -> bool:
+    """Whether the stage analyses this run (a sine whose mode defines paths)."""
+    return run.get("wave_type") == "sine" and bool(PATHS.get(run.get("mode"), []))
+
+
+def run_rows(run: dict, channels: list[dict], signals: dict, seat_reference: tuple[float, float],
+             min_block_s: float) -> list[dict]:
+    """One run's rows (empty when the run's mode defines none), from its signals as ``load_run`` gives them."""
     fs, f = run["sample_rate_hz"], run["frequency_hz"]
     derived = derived_channels(channels, signals, seat_reference)
     steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
@@ -93,8 +107,69 @@ def transmissibility_for_run(task: tuple[str, tuple[float, float], float]) -> li
     return rows
 
 
+def transmissibility_for_run(task: tuple[str, tuple[float, float], float]) -> list[dict]:
+    """Worker: rows for one run's paths (empty when the run's mode defines none)."""
+    signals_file, seat_reference, min_block_s = task
+    run, channels, signals = load_run(Path(signals_file))
+    return run_rows(run, channels, signals, seat_reference, min_block_s)
+
+
+# --- the per-run rows stored by extract (same pass as the metric rows) -------------
+
+def run_parameters_key(seat_reference: tuple[float, float], min_block_s: float = MIN_BLOCK_S) -> str:
+    """Hash of what one run's rows depend on besides its export, the pipeline version and its code."""
+    return cache_key(STAGE + "-run", {"seat_reference": [float(v) for v in seat_reference],
+                                      "min_block_s": float(min_block_s)}, [])
+
+
+def cache_file(signals_file: Path, parameters_key: str) -> Path:
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.transmissibility-<key>.arrow``."""
+    signals_file = Path(signals_file)
+    return signals_file.with_name(f"{signals_file.stem}.transmissibility-{parameters_key[:16]}.arrow")
+
+
+def _cache_meta(source_sha256: str, parameters_key: str) -> dict[bytes, bytes]:
+    return {META_KEY: json.dumps({"source_sha256": source_sha256, "parameters_key": parameters_key},
+                                 sort_keys=True).encode()}
+
+
+def rows_table(rows: list[dict]) -> pa.Table:
+    return pa.Table.from_pylist(rows, schema=ROW_SCHEMA) if rows else ROW_SCHEMA.empty_table()
+
+
+def cache_run_rows(signals_file: Path, run: dict, channels: list[dict], signals: dict,
+                   seat_reference: tuple[float, float], parameters_key: str,
+                   min_block_s: float = MIN_BLOCK_S) -> bool:
+    """Store one analysed run's rows next to its signals (``signals`` as ``load_run`` gives them, so the
+    rows are exactly those the stage would compute); False (nothing stored) if it is not analysed or fails."""
+    if not analysed(run):
+        return False
+    try:
+        rows = run_rows(run, channels, signals, seat_reference, min_block_s)
+    except Exception:  # noqa: BLE001 - the stage recomputes the run and says what is wrong
+        return False
+    table = rows_table(rows).replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+    atomic_write_bytes(cache_file(signals_file, parameters_key), sink.getvalue().to_pybytes())
+    return True
+
+
+def cached_rows(signals_file: Path, source_sha256: str, parameters_key: str) -> list[dict] | None:
+    """The rows extract stored for this export and these settings, or None."""
+    try:
+        with pa.memory_map(str(cache_file(signals_file, parameters_key))) as source:
+            reader = pa.ipc.open_file(source)
+            if (reader.schema.metadata or {}).get(META_KEY) != _cache_meta(source_sha256, parameters_key)[META_KEY]:
+                return None
+            return reader.read_all().to_pylist()
+    except (OSError, pa.ArrowInvalid):
+        return None
+
+
 def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", scheduler=None,
-        force=False, min_block_s: float = 1.0) -> dict:
+        force=False, min_block_s: float = MIN_BLOCK_S) -> dict:
     out_dir = Path(out_dir)
     runs = pd.read_parquet(out_dir / "runs.parquet")
     sine = runs[(runs["wave_type"] == "sine") & runs["mode"].isin([m for m, p in PATHS.items() if p])]
@@ -106,13 +181,17 @@ def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", sc
     if not force and is_current([out_dir / OUTPUT], key):
         summary(STAGE, runs=len(sine), status="up to date, not recomputed")
         return {"skipped": True}
-    tasks = [(str(out_dir / f), seat_reference, min_block_s) for f in sine["signals_file"]]
-    rows = [r for res in map_items(transmissibility_for_run, tasks, jobs=jobs, executor=executor,
-                                   scheduler=scheduler, desc=STAGE) for r in res]
+    # the rows extract stored in the same pass as the signals; a run without them is recomputed
+    run_key = run_parameters_key(seat_reference, min_block_s)
+    files = [out_dir / f for f in sine["signals_file"]]
+    stored = [None if force else cached_rows(f, sha, run_key) for f, sha in zip(files, sine["source_sha256"])]
+    computed = map_items(transmissibility_for_run, [(str(f), seat_reference, min_block_s)
+                                                    for f, hit in zip(files, stored) if hit is None],
+                         jobs=jobs, executor=executor, scheduler=scheduler, desc=STAGE)
+    rows = [r for hit in stored for r in (next(computed) if hit is None else hit)]
+    gathered = sum(hit is not None for hit in stored)
     cols = ["trial_id", "kind", "mode", "frequency_hz", "level", "participant", "input_amplitude_mm"]
-    df = pd.DataFrame(rows, columns=["trial_id", "path", "output_channel", "input_channel", "magnitude",
-                                     "phase_deg", "coherence", "n_blocks", "line_fraction", "unit",
-                                     *PATTERN_COLUMNS])
+    df = pd.DataFrame(rows, columns=ROW_COLUMNS)
     df = runs[cols].merge(df, on="trial_id", how="inner")
     # rejected.parquet first: once the table carries its cache key a rerun skips the stage, so a run
     # killed between the two writes must not leave the stage current with its old rejected rows
@@ -120,5 +199,5 @@ def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", sc
     write_table(df, out_dir / OUTPUT, provenance(STAGE, "transmissibility", sources, params))
     skipped = len(runs) - len(sine)
     summary(STAGE, runs_read=len(runs), analysed=len(sine), skipped_no_stimulus_line=skipped,
-            rejected=0, rows=len(df), tables_written=OUTPUT)
+            gathered_from_extract=gathered, rejected=0, rows=len(df), tables_written=OUTPUT)
     return {"rows": len(df)}
