@@ -100,6 +100,8 @@ test: install
 	$(PY) -m pytest -q -m slow -s
 
 bench: install
+	$(PY) bench/bench_stages.py
+	$(PY) bench/bench_stages.py --participants 24
 	$(PY) bench/bench_etl.py
 	$(PY) bench/bench_dynamics.py
 	$(PY) bench/bench_simulate.py

@@ -108,7 +108,7 @@ def run_stages(args: argparse.Namespace) -> int:
     cfg = config_mod.load(args.raw) if layout is not None else config_mod.StudyConfig()
     args.out.mkdir(parents=True, exist_ok=True)
     ctx = StageContext(raw=args.raw, out=args.out, reports=args.reports, layout=layout, config=cfg,
-                       **{k: getattr(args, k) for k in ("jobs", "executor", "scheduler", "force", "weightings",
+                       **{k: getattr(args, k) for k in ("jobs", "executor", "scheduler", "force", "verify", "weightings",
                                                          "keep_going", "p20_ratings") if hasattr(args, k)})
     failed = []
     for st in args.stages:

@@ -31,6 +31,7 @@ SETTINGS = {
     "jobs": "worker processes (default: every core)",
     "executor": "process pool, or an existing Dask cluster (--executor dask --scheduler ADDR)",
     "force": "recompute even if the inputs have not changed",
+    "verify": "re-hash every export (do not trust signals/manifest.json's size and modification time)",
     "weightings": "weightings for every channel, e.g. Wk,Wd,We",
     "keep_going": "exit 0 even when a figure or table of the stage failed (it is still listed)",
     "p20_ratings": "ratings.parquet of P20 simulated alone, for a simulated study without P20",
@@ -50,6 +51,7 @@ class StageContext:
     executor: str = "process"
     scheduler: str | None = None
     force: bool = False
+    verify: bool = False
     weightings: tuple[str, ...] | None = None
     keep_going: bool = False
     p20_ratings: Path | None = None
@@ -89,9 +91,9 @@ class Stage:
 def _extract(ctx: StageContext) -> StageResult:
     from pipeline.stages import extract
 
-    extract.run(ctx.layout, ctx.out, jobs=ctx.jobs, executor=ctx.executor, scheduler=ctx.scheduler,
-                config=ctx.config)
-    return StageResult()
+    res = extract.run(ctx.layout, ctx.out, jobs=ctx.jobs, executor=ctx.executor, scheduler=ctx.scheduler,
+                      config=ctx.config, verify=ctx.verify, force=ctx.force)
+    return StageResult(skipped=bool(res.get("skipped")))
 
 
 def _metrics(ctx: StageContext) -> StageResult:
@@ -160,10 +162,11 @@ _STATS_TABLES = ("discomfort_curves", "dci_by_frequency", "mixed_effects_fixed",
                  "mixed_effects_fits", "power_law", "contours")
 
 STAGES: tuple[Stage, ...] = (
-    Stage("extract", "read Dynosoft exports -> runs, channels, signals (and each run's metric rows, same pass)",
+    Stage("extract", "read Dynosoft exports -> runs, channels, signals (and each run's metric and "
+                     "transmissibility rows, in the same pass)",
           inputs=("raw:dynosoft/**/*.xml", "raw:ratings/*", "raw:study.toml?"),
           outputs=("out:runs.parquet", "out:channels.parquet", "out:signals/", "out:rejected.parquet"),
-          main=_extract, config="metrics", settings=("jobs", "executor")),
+          main=_extract, config="metrics", settings=("jobs", "executor", "verify", "force")),
     Stage("metrics", "ISO 2631-1 metrics per run, channel and weighting",
           inputs=("out:runs.parquet", "out:signals/", "raw:study.toml?"),
           outputs=("out:trial_metrics.parquet", "out:rejected.parquet"),
