@@ -18,11 +18,12 @@ from typing import Callable, Iterable
 
 import numpy as np
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from pipeline.errors import InputError, Rejection
 from pipeline.signal.kinematics import pad_motion_operator, plane_motion_operator
-from pipeline.tables import provenance, read_provenance, write_error, write_table
+from pipeline.tables import META_KEY, atomic_write_bytes, provenance, read_provenance, write_error, write_table
 
 REJECTED = "rejected.parquet"
 REJECTED_COLUMNS = ["source", "location", "stage", "reason", "severity", "trial_id"]
@@ -118,6 +119,39 @@ def levels_digest(runs: pd.DataFrame) -> str:
 
 
 # --- run signals -------------------------------------------------------------
+
+def rows_file(signals_file: Path, kind: str, parameters_key: str) -> Path:
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.<kind>-<key>.arrow``: a run's stored rows of one kind
+    (``metrics``, ``transmissibility``) for one settings key; whether they exist is one ``stat``, and the
+    file's metadata holds the whole key and the export's hash."""
+    signals_file = Path(signals_file)
+    return signals_file.with_name(f"{signals_file.stem}.{kind}-{parameters_key[:16]}.arrow")
+
+
+def _rows_meta(source_sha256: str, parameters_key: str) -> bytes:
+    return json.dumps({"source_sha256": source_sha256, "parameters_key": parameters_key}, sort_keys=True).encode()
+
+
+def store_rows(path: Path, table: pa.Table, source_sha256: str, parameters_key: str) -> None:
+    """Write a run's rows (Arrow IPC) to ``path`` atomically, stamped with its export's hash and the key."""
+    table = table.replace_schema_metadata({META_KEY: _rows_meta(source_sha256, parameters_key)})
+    sink = pa.BufferOutputStream()
+    with pa.ipc.new_file(sink, table.schema) as writer:
+        writer.write_table(table)
+    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+
+
+def stored_rows(path: Path, source_sha256: str, parameters_key: str) -> pa.Table | None:
+    """The rows :func:`store_rows` wrote for this export and key (without the stamp), or None."""
+    try:
+        with pa.memory_map(str(path)) as source:
+            reader = pa.ipc.open_file(source)
+            if (reader.schema.metadata or {}).get(META_KEY) != _rows_meta(source_sha256, parameters_key):
+                return None
+            return reader.read_all().replace_schema_metadata(None)
+    except (OSError, pa.ArrowInvalid):
+        return None
+
 
 def load_run(signals_file: Path) -> tuple[dict, list[dict], dict[str, np.ndarray]]:
     """A run's metadata, its channels' metadata and its SI signals (float64)."""

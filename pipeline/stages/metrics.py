@@ -19,7 +19,6 @@ recomputed from its signals, with the same function and the same result.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -30,9 +29,9 @@ from pipeline.config import Metrics, StudyConfig
 from pipeline.errors import InputError
 from pipeline.parallel import map_items
 from pipeline.signal.metrics import combined_metrics, steady_slice
-from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, stage_rejections,
-                                    summary, update_rejected)
-from pipeline.tables import META_KEY, atomic_write_bytes, StreamingTable, cache_key, is_current, pandas_schema, provenance
+from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, rows_file,
+                                    stage_rejections, store_rows, stored_rows, summary, update_rejected)
+from pipeline.tables import StreamingTable, cache_key, is_current, pandas_schema, provenance
 
 STAGE = "metrics"
 OUTPUT = "trial_metrics.parquet"
@@ -121,15 +120,8 @@ def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metri
 # --- the per-run rows stored by extract ------------------------------------------
 
 def cache_file(signals_file: Path, parameters_key: str) -> Path:
-    """``signals/<sha>.parquet`` -> ``signals/<sha>.metrics-<key>.arrow``: whether rows for these
-    settings exist is one ``stat``; the file's metadata holds the whole key and the export's hash."""
-    signals_file = Path(signals_file)
-    return signals_file.with_name(f"{signals_file.stem}.metrics-{parameters_key[:16]}.arrow")
-
-
-def _cache_meta(source_sha256: str, parameters_key: str) -> dict[bytes, bytes]:
-    return {META_KEY: json.dumps({"source_sha256": source_sha256, "parameters_key": parameters_key},
-                                 sort_keys=True).encode()}
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.metrics-<key>.arrow`` (``common.rows_file``)."""
+    return rows_file(signals_file, "metrics", parameters_key)
 
 
 def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signals: dict,
@@ -145,25 +137,8 @@ def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signa
         table = run_table(run, channels, signals, metrics_cfg, seat_reference)
     except Exception:  # noqa: BLE001 - the metrics stage rejects the run, with the reason
         return False
-    path = cache_file(signals_file, parameters_key)
-    table = table.replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
-    sink = pa.BufferOutputStream()
-    with pa.ipc.new_file(sink, table.schema) as writer:
-        writer.write_table(table)
-    atomic_write_bytes(path, sink.getvalue().to_pybytes())
+    store_rows(cache_file(signals_file, parameters_key), table, run["source_sha256"], parameters_key)
     return True
-
-
-def _cached(signals_file: Path, source_sha256: str, parameters_key: str) -> pa.Table | None:
-    """The rows extract stored for this export and these settings, or None."""
-    try:
-        with pa.memory_map(str(cache_file(signals_file, parameters_key))) as source:
-            reader = pa.ipc.open_file(source)
-            if (reader.schema.metadata or {}).get(META_KEY) != _cache_meta(source_sha256, parameters_key)[META_KEY]:
-                return None
-            return reader.read_all().replace_schema_metadata(None)
-    except (OSError, pa.ArrowInvalid):
-        return None
 
 
 # --- the stage -------------------------------------------------------------------
@@ -211,7 +186,7 @@ def run(out_dir: Path, config: StudyConfig, *, weightings=None, jobs=None, execu
     rejected, batch, n_rows = [], [], 0
     with StreamingTable(out_dir / OUTPUT, provenance(STAGE, "trial_metrics", sources, params), SCHEMA) as table:
         for f, sha, hit, level in zip(files, shas, stored, levels):
-            res = {"table": _cached(f, sha, run_key)} if hit else next(computed)
+            res = {"table": stored_rows(cache_file(f, run_key), sha, run_key)} if hit else next(computed)
             if hit and res["table"] is None:  # not for this export after all, or unreadable: recompute it here
                 res = metrics_for_run((str(f), cfg.metrics, seat_reference))
             if "rejected" in res:

@@ -26,7 +26,6 @@ corner).
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 
 import numpy as np
@@ -37,8 +36,9 @@ from pipeline.config import StudyConfig
 from pipeline.parallel import map_items
 from pipeline.signal.metrics import steady_slice
 from pipeline.signal.transfer import h1_at_frequency, line_amplitudes
-from pipeline.stages.common import derived_channels, levels_digest, load_run, summary, update_rejected
-from pipeline.tables import META_KEY, atomic_write_bytes, cache_key, is_current, provenance, write_table
+from pipeline.stages.common import (derived_channels, levels_digest, load_run, rows_file, store_rows, stored_rows,
+                                    summary, update_rejected)
+from pipeline.tables import cache_key, is_current, provenance, write_table
 
 STAGE = "transmissibility"
 OUTPUT = "transmissibility.parquet"
@@ -123,14 +123,8 @@ def run_parameters_key(seat_reference: tuple[float, float], min_block_s: float =
 
 
 def cache_file(signals_file: Path, parameters_key: str) -> Path:
-    """``signals/<sha>.parquet`` -> ``signals/<sha>.transmissibility-<key>.arrow``."""
-    signals_file = Path(signals_file)
-    return signals_file.with_name(f"{signals_file.stem}.transmissibility-{parameters_key[:16]}.arrow")
-
-
-def _cache_meta(source_sha256: str, parameters_key: str) -> dict[bytes, bytes]:
-    return {META_KEY: json.dumps({"source_sha256": source_sha256, "parameters_key": parameters_key},
-                                 sort_keys=True).encode()}
+    """``signals/<sha>.parquet`` -> ``signals/<sha>.transmissibility-<key>.arrow`` (``common.rows_file``)."""
+    return rows_file(signals_file, "transmissibility", parameters_key)
 
 
 def rows_table(rows: list[dict]) -> pa.Table:
@@ -148,24 +142,14 @@ def cache_run_rows(signals_file: Path, run: dict, channels: list[dict], signals:
         rows = run_rows(run, channels, signals, seat_reference, min_block_s)
     except Exception:  # noqa: BLE001 - the stage recomputes the run and says what is wrong
         return False
-    table = rows_table(rows).replace_schema_metadata(_cache_meta(run["source_sha256"], parameters_key))
-    sink = pa.BufferOutputStream()
-    with pa.ipc.new_file(sink, table.schema) as writer:
-        writer.write_table(table)
-    atomic_write_bytes(cache_file(signals_file, parameters_key), sink.getvalue().to_pybytes())
+    store_rows(cache_file(signals_file, parameters_key), rows_table(rows), run["source_sha256"], parameters_key)
     return True
 
 
 def cached_rows(signals_file: Path, source_sha256: str, parameters_key: str) -> list[dict] | None:
     """The rows extract stored for this export and these settings, or None."""
-    try:
-        with pa.memory_map(str(cache_file(signals_file, parameters_key))) as source:
-            reader = pa.ipc.open_file(source)
-            if (reader.schema.metadata or {}).get(META_KEY) != _cache_meta(source_sha256, parameters_key)[META_KEY]:
-                return None
-            return reader.read_all().to_pylist()
-    except (OSError, pa.ArrowInvalid):
-        return None
+    table = stored_rows(cache_file(signals_file, parameters_key), source_sha256, parameters_key)
+    return None if table is None else table.to_pylist()
 
 
 def run(out_dir: Path, config: StudyConfig, *, jobs=None, executor="process", scheduler=None,
