@@ -109,7 +109,8 @@ def is_simulated(raw_dir: Path | None) -> bool:
 
 
 def export_problem(layout: RawLayout) -> str | None:
-    """Why the folder cannot be extracted (no exports where they belong), or None."""
+    """Why the folder cannot be extracted (no exports where they belong), or None (without the layout,
+    which :func:`require_inputs` adds once)."""
     if layout.exports:
         return None
     root = layout.root
@@ -120,7 +121,7 @@ def export_problem(layout: RawLayout) -> str | None:
                 f"(exports belong under {root / 'dynosoft'}/, at any depth)")
     elif not files_under(root):
         msg += "; the folder is empty"
-    return f"{msg}\n{EXPECTED_LAYOUT}"
+    return msg
 
 
 def sheets_problem(layout: RawLayout) -> str | None:
@@ -134,11 +135,10 @@ def sheets_problem(layout: RawLayout) -> str | None:
     if ratings_dir.exists() and not layout.rating_sheets:
         there = files_under(ratings_dir)
         found = f"it holds {listing(there, layout.root)}" if there else "it is empty"
-        return (f"ratings/ holds no rating sheet (*.csv or *.xlsx; not ~$ lock files or hidden files): {found}"
-                f"\n{EXPECTED_LAYOUT}")
+        return f"ratings/ holds no rating sheet (*.csv or *.xlsx; not ~$ lock files or hidden files): {found}"
     if layout.rating_sheets and layout.participants is None:
         return (f"participants.csv not found, but ratings/ holds {len(layout.rating_sheets)} sheet(s): the "
-                f"ratings cannot be checked against the participant table\n{EXPECTED_LAYOUT}")
+                "ratings cannot be checked against the participant table")
     return None
 
 
@@ -149,10 +149,8 @@ def require_inputs(layout: RawLayout, *, exports: bool = False, sheets: bool = F
         problems.append(p)
     if sheets and (p := sheets_problem(layout)):
         problems.append(p)
-    if problems:
-        # the layout once, at the end
-        bodies = [p.replace(f"\n{EXPECTED_LAYOUT}", "") for p in problems]
-        raise InputError(str(layout.root), "", "; ".join(bodies) + f"\n{EXPECTED_LAYOUT}")
+    if problems:  # the expected layout once, at the end
+        raise InputError(str(layout.root), "", "; ".join(problems) + f"\n{EXPECTED_LAYOUT}")
 
 
 def require_outside(raw_dir: Path, **folders: Path | None) -> None:
