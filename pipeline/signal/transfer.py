@@ -43,15 +43,15 @@ def line_amplitudes(x: np.ndarray, fs: float, f_hz: float, min_block_s: float = 
     n_blocks = x.shape[1] // block if block > 0 else 0
     if n_blocks < 1:
         raise ValueError(f"window of {x.shape[1]} samples is shorter than one period of {f_hz} Hz at {fs} Hz")
-    t = np.arange(x.shape[1]) / fs
+    # One least-squares projection for every block: the design in block-local time is the same for
+    # all blocks (its pseudo-inverse, as lstsq would solve it), and a block starting at t0 has the
+    # global-time amplitude A = A_local exp(-i w t0).
     w = 2 * np.pi * f_hz
-    out = np.empty((x.shape[0], n_blocks), dtype=complex)
-    for b in range(n_blocks):
-        sl = slice(b * block, (b + 1) * block)
-        design = np.column_stack([np.cos(w * t[sl]), np.sin(w * t[sl]), np.ones(block)])
-        coef, *_ = np.linalg.lstsq(design, x[:, sl].T, rcond=None)
-        out[:, b] = coef[0] - 1j * coef[1]  # a cos + b sin = Re((a - i b) e^{iwt})
-    return out
+    t_local = np.arange(block) / fs
+    design = np.column_stack([np.cos(w * t_local), np.sin(w * t_local), np.ones(block)])
+    coef = x[:, : n_blocks * block].reshape(x.shape[0], n_blocks, block) @ np.linalg.pinv(design).T
+    t0 = np.arange(n_blocks) * block / fs
+    return (coef[..., 0] - 1j * coef[..., 1]) * np.exp(-1j * w * t0)  # a cos + b sin = Re((a - i b) e^{iwt})
 
 
 def h1_at_frequency(x_in: np.ndarray, y_out: np.ndarray, fs: float, f_hz: float,

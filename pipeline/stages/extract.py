@@ -32,7 +32,7 @@ from pipeline.io.layout import RawLayout
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
 from pipeline.stages import metrics, transmissibility
-from pipeline.stages.common import load_run, rejection_rows, stage_rejections, summary, update_rejected, writing
+from pipeline.stages.common import derived_channels, load_run, rejection_rows, stage_rejections, summary, update_rejected, writing
 from pipeline.tables import StreamingTable, atomic_write_bytes, temporary_path, pandas_schema, provenance, read_provenance, sha256_file, write_table
 
 STAGE = "extract"
@@ -125,11 +125,19 @@ def _rows_missing(target: Path, run: dict, metrics_settings, trans_key) -> tuple
 
 def _store_rows(target: Path, run: dict, channels: list[dict], signals: dict, metrics_settings, trans_key,
                 which: tuple[bool, bool] = (True, True)) -> None:
-    """The run's metric and transmissibility rows, from its stored (float32 as float64) signals."""
-    if metrics_settings is not None and which[0]:
-        metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings)
+    """The run's metric and transmissibility rows, from its stored (float32 as float64) signals
+    (the derived rigid-body channels computed once for both)."""
+    if metrics_settings is None:
+        return
+    try:
+        derived = derived_channels(channels, signals, metrics_settings[1])
+    except Exception:  # noqa: BLE001 - each stage recomputes the run and says what is wrong
+        return
+    if which[0]:
+        metrics.cache_run_metrics(target, run, channels, signals, *metrics_settings, derived=derived)
     if trans_key is not None and which[1]:
-        transmissibility.cache_run_rows(target, run, channels, signals, metrics_settings[1], trans_key)
+        transmissibility.cache_run_rows(target, run, channels, signals, metrics_settings[1], trans_key,
+                                        derived=derived)
 
 
 def cached_result(target: Path, sha: str, rel: str, metrics_settings, trans_key,

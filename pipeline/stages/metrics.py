@@ -63,11 +63,12 @@ def run_parameters_key(config: StudyConfig) -> str:
     return cache_key(STAGE + "-run", run_parameters(config), [])
 
 
-def run_channels(run: dict, channels: list[dict], signals: dict, seat_reference) -> dict[str, dict]:
+def run_channels(run: dict, channels: list[dict], signals: dict, seat_reference, derived=None) -> dict[str, dict]:
     """All acceleration channels of a run, measured and derived, with their attributes.
 
     ``combination`` is None for a measured channel and, for a derived one,
-    its coefficients on the measured channels (``derived_channels``).
+    its coefficients on the measured channels (``derived_channels``; ``derived``:
+    those already computed for these signals, as extract shares them with transmissibility).
     """
     out = {}
     for c in channels:
@@ -76,12 +77,12 @@ def run_channels(run: dict, channels: list[dict], signals: dict, seat_reference)
         out[c["name"]] = {"data": signals[c["name"]], "quantity": "linear", "axis": c["axis"],
                           "location": c["location"], "unit": "m/s^2", "clipped_samples": c["clipped_samples"],
                           "from": c["name"], "combination": None}
-    out.update(derived_channels(channels, signals, seat_reference))
+    out.update(derived_channels(channels, signals, seat_reference) if derived is None else derived)
     return out
 
 
 def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metrics,
-              seat_reference: tuple[float, float]) -> pa.Table:
+              seat_reference: tuple[float, float], derived=None) -> pa.Table:
     """One run's metric rows (``RUN_SCHEMA``): every channel, unweighted and with each of its weightings.
 
     ``InputError`` for a run whose fades leave no steady part; anything else
@@ -92,7 +93,7 @@ def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metri
         steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
     except ValueError as err:
         raise InputError(run["source_file"], "Wave@ramp", str(err), run["trial_id"]) from None
-    chans = run_channels(run, channels, signals, seat_reference)
+    chans = run_channels(run, channels, signals, seat_reference, derived)
     names = list(chans)
     index = {n: i for i, n in enumerate(names)}
     combos = []
@@ -125,7 +126,8 @@ def cache_file(signals_file: Path, parameters_key: str) -> Path:
 
 
 def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signals: dict,
-                      metrics_cfg: Metrics, seat_reference: tuple[float, float], parameters_key: str) -> bool:
+                      metrics_cfg: Metrics, seat_reference: tuple[float, float], parameters_key: str,
+                      derived=None) -> bool:
     """Store one run's rows (:func:`run_table`) next to its signals; False if the run cannot be analysed.
 
     ``signals`` must be what :func:`pipeline.stages.common.load_run` gives
@@ -134,7 +136,7 @@ def cache_run_metrics(signals_file: Path, run: dict, channels: list[dict], signa
     analysed is stored as nothing: the stage recomputes it and reports why.
     """
     try:
-        table = run_table(run, channels, signals, metrics_cfg, seat_reference)
+        table = run_table(run, channels, signals, metrics_cfg, seat_reference, derived)
     except Exception:  # noqa: BLE001 - the metrics stage rejects the run, with the reason
         return False
     store_rows(cache_file(signals_file, parameters_key), table, run["source_sha256"], parameters_key)

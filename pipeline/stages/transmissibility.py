@@ -83,10 +83,11 @@ def analysed(run: dict) -> bool:
 
 
 def run_rows(run: dict, channels: list[dict], signals: dict, seat_reference: tuple[float, float],
-             min_block_s: float) -> list[dict]:
-    """One run's rows (empty when the run's mode defines none), from its signals as ``load_run`` gives them."""
+             min_block_s: float, derived=None) -> list[dict]:
+    """One run's rows (empty when the run's mode defines none), from its signals as ``load_run`` gives them
+    (``derived``: their ``derived_channels``, when the caller has them already)."""
     fs, f = run["sample_rate_hz"], run["frequency_hz"]
-    derived = derived_channels(channels, signals, seat_reference)
+    derived = derived_channels(channels, signals, seat_reference) if derived is None else derived
     steady = steady_slice(run["n_samples"], fs, run["duration_s"], run["ramp_s"])
     pads = {c["corner"]: c["name"] for c in channels
             if c.get("location") == "pad" and c.get("quantity") == "acceleration" and c.get("corner")}
@@ -133,13 +134,13 @@ def rows_table(rows: list[dict]) -> pa.Table:
 
 def cache_run_rows(signals_file: Path, run: dict, channels: list[dict], signals: dict,
                    seat_reference: tuple[float, float], parameters_key: str,
-                   min_block_s: float = MIN_BLOCK_S) -> bool:
+                   min_block_s: float = MIN_BLOCK_S, derived=None) -> bool:
     """Store one analysed run's rows next to its signals (``signals`` as ``load_run`` gives them, so the
     rows are exactly those the stage would compute); False (nothing stored) if it is not analysed or fails."""
     if not analysed(run):
         return False
     try:
-        rows = run_rows(run, channels, signals, seat_reference, min_block_s)
+        rows = run_rows(run, channels, signals, seat_reference, min_block_s, derived)
     except Exception:  # noqa: BLE001 - the stage recomputes the run and says what is wrong
         return False
     store_rows(cache_file(signals_file, parameters_key), rows_table(rows), run["source_sha256"], parameters_key)
