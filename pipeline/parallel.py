@@ -11,7 +11,9 @@ Three executors, one interface, no scheduler of our own:
 ``func`` must be a module-level function (picklable) and its results small:
 per-run results are streamed back in input order and bulky data (signals) are
 written by the workers themselves, so memory does not grow with the number of
-files. A progress bar shows on a terminal.
+files. A progress bar shows on a terminal. Each worker process limits BLAS and
+OpenMP to one thread: the pool is the parallelism, and a BLAS thread per core
+in every worker oversubscribes the cores (``threadpoolctl``).
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import os
 from concurrent.futures import ProcessPoolExecutor
 from typing import Callable, Iterable, Iterator, Sequence, TypeVar
 
+from threadpoolctl import threadpool_limits
 from tqdm import tqdm
 
 T = TypeVar("T")
@@ -71,5 +74,14 @@ def _dispatch(func, items, jobs, executor, scheduler) -> Iterable:
     # Workers take chunks as they finish one, so the last chunk sets how long the others wait at
     # the end: a few items a chunk keeps that short and the per-chunk cost still negligible.
     chunk = max(1, min(len(items) // (jobs * 8), 4))
-    with ProcessPoolExecutor(max_workers=jobs) as pool:
+    with ProcessPoolExecutor(max_workers=jobs, initializer=one_thread_per_worker) as pool:
         yield from pool.map(func, items, chunksize=chunk)
+
+
+def one_thread_per_worker() -> None:
+    """Pool initializer: one BLAS/OpenMP thread in this worker for its lifetime (every pool of ours uses it)."""
+    global _LIMITS
+    _LIMITS = threadpool_limits(limits=1)
+
+
+_LIMITS = None  # a worker's thread limits (kept referenced for the worker's lifetime)

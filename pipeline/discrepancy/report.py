@@ -217,13 +217,11 @@ def run_case(case: dict, n_bootstrap: int = 9) -> dict:
 
 
 def run_suite(cases, jobs: int = 2, n_bootstrap: int = 9) -> list[dict]:
-    from concurrent.futures import ProcessPoolExecutor
     from functools import partial
 
-    if jobs <= 1:
-        return [run_case(c, n_bootstrap) for c in cases]
-    with ProcessPoolExecutor(jobs) as ex:
-        return list(ex.map(partial(run_case, n_bootstrap=n_bootstrap), cases))
+    from pipeline.parallel import map_items
+
+    return list(map_items(partial(run_case, n_bootstrap=n_bootstrap), cases, jobs=jobs, desc="hidden-effect cases"))
 
 
 def confusion(results: list[dict]) -> dict:

@@ -311,7 +311,9 @@ def _draw_figures(jobs: list, todo: list[int], figdir: Path, workers: int = 2) -
         n = min(workers, len(todo), len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else 1)
         if n < 2 or "fork" not in mp.get_all_start_methods():
             return {i: _draw_one(i, figdir) for i in todo}
-        with mp.get_context("fork").Pool(n) as pool:
+        from pipeline.parallel import one_thread_per_worker
+
+        with mp.get_context("fork").Pool(n, initializer=one_thread_per_worker) as pool:
             return dict(zip(todo, pool.starmap(_draw_one, [(i, figdir) for i in todo], chunksize=1)))
     finally:
         _JOBS = []

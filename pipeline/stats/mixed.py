@@ -573,8 +573,12 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
             tasks.append((mode, "pooled", np.nan, r_mode, covariates, min_participants, optimisers, accel))
     if len(ratings) < SERIAL_BELOW:
         jobs = 1  # starting worker processes (each imports statsmodels, ~1 s) costs more than these fits
+    # The largest fits first (longest-processing-time order), so that no worker is left with a pooled
+    # model at the end while the other idles; the tables keep the tasks' order.
+    order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][3]))
+    done = dict(zip(order, map_items(_fit_task, [tasks[i] for i in order], jobs=jobs, desc="mixed models")))
     fixed, variance, fits = [], [], []
-    for got in map_items(_fit_task, tasks, jobs=jobs, desc="mixed models"):
+    for got in (done[i] for i in range(len(tasks))):
         fixed += got["fixed"]
         variance += got["variance"]
         fits += got["fits"]
