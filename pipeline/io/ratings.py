@@ -452,9 +452,12 @@ def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame,
                 + ", ".join([f"{first['source_file']} {row_ranges(here['source_row'])}", *elsewhere])
                 + "; none of them is used", tids.pop() if len(tids) == 1 else ""))
 
-    # each row against its export
-    by_id = dict(tuple(runs.groupby(runs["trial_id"].astype(str), sort=False)))
-    for i, row in ratings.iterrows():
+    # each row against its export (plain records: a DataFrame per trial_id costs seconds on a study)
+    by_id: dict[str, list[dict]] = {}
+    for ex in runs[["trial_id", "mode", "frequency_hz", "participant", "source_file"]].to_dict("records"):
+        by_id.setdefault(str(ex["trial_id"]), []).append(ex)
+    cols = ["trial_id", "mode", "frequency_hz", "participant", "source_file", "source_row"]
+    for i, row in zip(ratings.index, ratings[cols].to_dict("records")):
         tid, exports = row["trial_id"], by_id.get(str(row["trial_id"]))
         if str(tid) in rejected_runs:
             reject(i, row, f"trial_id {tid!r}: {rejected_runs[str(tid)]}")
@@ -464,9 +467,9 @@ def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame,
             continue
         if len(exports) > 1:
             reject(i, row, f"trial_id {tid!r} names {len(exports)} exports: "
-                   + ", ".join(map(str, exports["source_file"])))
+                   + ", ".join(str(e["source_file"]) for e in exports))
             continue
-        ex = exports.iloc[0]
+        ex = exports[0]
         if str(ex["mode"]) != row["mode"]:
             reject(i, row, f"trial_id {tid!r}: the sheet says mode {row['mode']!r} but export "
                    f"{ex['source_file']} is {ex['mode']!r}")
@@ -482,7 +485,7 @@ def cross_check(ratings: pd.DataFrame, runs: pd.DataFrame,
 
     # exports with an occupant but no usable rating row (a row with bad cells was left out before)
     rated = set(ratings["trial_id"].astype(str))
-    for _, ex in runs.iterrows():
+    for ex in runs[["trial_id", "participant", "source_file"]].to_dict("records"):
         occ, tid = _occupant(ex["participant"]), str(ex["trial_id"])
         if not occ or tid in rated:
             continue
