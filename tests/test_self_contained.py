@@ -126,10 +126,16 @@ SYSTEM = ("/proc", "/sys", "/dev", "/etc", "/usr/share/zoneinfo", "/usr/lib/loca
 
 
 def _font_dirs() -> set[str]:
+    """The font folders, and the folders their symlinked fonts resolve to (Debian links e.g.
+    /usr/share/fonts/opentype/mathjax to /usr/share/javascript/mathjax/fonts)."""
     from matplotlib import font_manager as fm
 
-    return {os.path.realpath(d) for d in (*fm.X11FontDirectories, *fm.OSXFontDirectories)
-            if not d.startswith("~")}
+    dirs = [d for d in (*fm.X11FontDirectories, *fm.OSXFontDirectories) if not d.startswith("~")]
+    out = {os.path.realpath(d) for d in dirs}
+    for d in dirs:
+        for root, _sub, files in os.walk(d, followlinks=True):
+            out |= {os.path.dirname(os.path.realpath(os.path.join(root, f))) for f in files}
+    return out
 
 
 def test_end_to_end_opens_nothing_outside_package_python_and_tmp(tmp_path):
