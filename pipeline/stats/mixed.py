@@ -30,8 +30,9 @@ participant.
 
 Estimation and diagnostics
 --------------------------
-- Estimates and standard errors come from the **REML** fit (statsmodels'
-  own). Intervals and p-values use Student's t with containment-style
+- Estimates come from the **REML** fit (statsmodels'), standard errors from
+  sigma^2 (X' V^-1 X)^-1 at its estimates (:func:`fixed_effects_cov`, as
+  lme4). Intervals and p-values use Student's t with containment-style
   degrees of freedom (:func:`term_df`, column ``df``): the slope's is
   ``n_groups - 1``. statsmodels reports normal (z) intervals, which with the
   study's 24 participants, let alone a 6-person pilot, are too narrow: on
@@ -48,16 +49,28 @@ Estimation and diagnostics
   estimates still reported) the best attempt (:func:`fit_mixedlm`). Every
   warning raised by any attempt of any fit of the model (REML and ML) is
   kept (``warnings``, prefixed by the fit and the optimiser).
-- **Boundary**: a variance component whose contribution to the rating
-  variance is below :data:`BOUNDARY_REL_TOL` of the residual variance (for the
-  slope: its variance times the mean square of ``log10_accel``), or a
-  random-effects correlation with |r| >= 1 - :data:`BOUNDARY_REL_TOL` (singular
-  ``cov_re``). Where the random slope is on the boundary, or ``cov_re`` is
-  singular, the model is refitted with a random intercept only and
-  ``re_structure`` says so and why; ``boundary`` and
-  ``boundary_components`` then describe the refitted model (a zero
-  participant-by-frequency variance in a pooled model is flagged, not
-  removed).
+- **Random structure, as lme4 chooses it** (:func:`singular_components`):
+  the fit is singular when an element of the diagonal of theta, the lower
+  Cholesky factor of the random-effects covariance relative to the residual
+  variance (statsmodels' ``cov_re_unscaled``; lme4's relative covariance
+  factor), is below :data:`SINGULAR_TOL` = 1e-4 (``lme4::isSingular``): a zero
+  intercept or slope variance, or a correlation of +-1. statsmodels' optimisers
+  often stop short of such a boundary (theta up to ~0.35, the REML
+  log-likelihood up to 0.03 below lme4's), so an element below
+  :data:`INTERIOR_THETA` = 0.5 is also singular when the REML fit holding it at
+  the tolerance reaches a log-likelihood at least as high as the fit's. Where the intercept-and-slope block is singular the
+  model is refitted with a random intercept only and ``re_structure`` says so
+  and why. A participant-by-frequency variance found singular in a pooled
+  model is not removed: the model is refitted with it held at the tolerance
+  where that is at least as good (the REML optimum statsmodels stopped short
+  of; ``optimiser`` gets ``+boundary``), and it is flagged.
+  ``tests/stats/test_r_agreement.py`` compares the choice with lme4's.
+- **Boundary** flags (``boundary``, ``boundary_components``, of the reported
+  model): a variance component whose contribution to the rating variance is
+  below :data:`BOUNDARY_REL_TOL` of the residual variance (for the slope: its
+  variance times the mean square of ``log10_accel``), a random-effects
+  correlation with |r| >= 1 - :data:`BOUNDARY_REL_TOL` (``singular cov_re``),
+  or a participant-by-frequency variance singular by the rule above.
 - **ML refits** (same fixed effects) give the likelihood-ratio test of the
   random slope, ``lrt_stat = 2 (llf_ML(intercept + slope) - llf_ML(intercept))``
   with the boundary-corrected p-value ``0.5 P(chi2_1 > s) + 0.5 P(chi2_2 > s)``
@@ -90,9 +103,13 @@ from pipeline.stats.curves import ACCEL, usable
 
 OPTIMISERS = ("lbfgs", "powell", "nm")
 BOUNDARY_REL_TOL = 1e-3
+SINGULAR_TOL = 1e-4  # lme4::isSingular's tol on the relative covariance factor theta
+# A theta element at least this large is taken as interior without the boundary refit: statsmodels was seen
+# to stop short of a zero variance at up to 0.35 (tests/stats/test_r_agreement.py), half the models sit above 1
+INTERIOR_THETA = 0.5
 COVARIATES = ("weight_kg", "height_m", "age_years", "sex")
 SLOPE = "log10_accel"
-SERIAL_BELOW = 3000  # ratings: smaller studies are fitted in this process whatever ``jobs`` says
+SERIAL_BELOW = 500  # ratings: smaller studies are fitted in this process whatever ``jobs`` says
 
 FIXED_COLUMNS = ["mode", "scope", "frequency_hz", "term", "estimate", "std_error", "df", "ci_low", "ci_high",
                  "p_value", "cov_intercept"]
@@ -189,6 +206,112 @@ def boundary_components(result, exog_re: np.ndarray, re_names: list[str], vc_nam
         if not np.isfinite(v) or v < tol * scale:
             out.append(name)
     return out
+
+
+def _theta(result) -> tuple[np.ndarray, np.ndarray]:
+    """lme4's theta of a fit: the lower Cholesky factor of ``cov_re / scale`` (statsmodels'
+    ``cov_re_unscaled``; ``cov_re`` itself is in rating units) and the relative SDs ``sqrt(vcomp / scale)``."""
+    cu = np.atleast_2d(np.asarray(result.cov_re_unscaled, dtype=float))
+    k = len(cu)
+    w, v = np.linalg.eigh((cu + cu.T) / 2) if k else (np.zeros(0), np.zeros((0, 0)))
+    cu = (v * np.clip(w, 0, None)) @ v.T
+    low = np.zeros((k, k))
+    for j in range(k):  # Cholesky that tolerates a singular (positive semi-definite) matrix
+        d = cu[j, j] - low[j, :j] @ low[j, :j]
+        low[j, j] = np.sqrt(max(d, 0.0))
+        for i in range(j + 1, k):
+            low[i, j] = (cu[i, j] - low[i, :j] @ low[j, :j]) / low[j, j] if low[j, j] > 0 else 0.0
+    vc = np.sqrt(np.clip(np.atleast_1d(np.asarray(result.vcomp, dtype=float)) / float(result.scale), 0, None))
+    return low, vc
+
+
+def _boundary_fit(model, result, fixed: list[int]) -> tuple[float, np.ndarray]:
+    """REML fit of ``model`` with the packed theta elements ``fixed`` held at :data:`SINGULAR_TOL`.
+
+    The parameters are statsmodels' packed square-root ones (the lower triangle of theta by rows, then
+    the variance components' relative SDs), started from ``result``. The boundary itself (theta = 0)
+    cannot be evaluated (statsmodels inverts ``cov_re``), so it is approached at lme4's tolerance, where
+    the log-likelihood differs from the boundary's by far less than the optimisers' precision.
+    Returns (REML log-likelihood, packed parameters); -inf when the fit fails.
+    """
+    from scipy import optimize
+    low, vc = _theta(result)
+    p0 = np.concatenate([low[np.tril_indices(len(low))], vc])
+    p0[fixed] = SINGULAR_TOL
+    free = [i for i in range(len(p0)) if i not in fixed]
+
+    def full(q):
+        p = p0.copy()
+        p[free] = q
+        return p
+
+    model.reml = True
+    best = (-np.inf, p0)
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.simplefilter("ignore")
+        for method in ("L-BFGS-B", "Nelder-Mead"):
+            try:
+                if method == "L-BFGS-B":
+                    r = optimize.minimize(lambda q: -model.loglike(full(q), profile_fe=True), p0[free],
+                                          jac=lambda q: -np.asarray(model.score(full(q), profile_fe=True))[free],
+                                          method=method, options={"ftol": 1e-12, "gtol": 1e-7, "maxiter": 500})
+                else:
+                    r = optimize.minimize(lambda q: -model.loglike(full(q), profile_fe=True), best[1][free],
+                                          method=method, options={"xatol": 1e-8, "fatol": 1e-10, "maxiter": 2000})
+            except (np.linalg.LinAlgError, ValueError, FloatingPointError):
+                continue
+            if np.isfinite(r.fun) and -r.fun > best[0]:
+                best = (float(-r.fun), full(r.x))
+                break  # Nelder-Mead only where L-BFGS-B fails
+    return best
+
+
+def singular_components(result, re_names: list[str], vc_names: list[str]) -> list[str]:
+    """Components whose theta element (see :func:`_theta`) is below :data:`SINGULAR_TOL` (lme4's
+    ``isSingular``): at the fit, or at the REML optimum when holding that element at the tolerance
+    gives a log-likelihood at least as high as the fit's (statsmodels' optimisers often stop short of
+    a zero variance or a correlation of +-1, with theta up to ~0.1; lme4 reaches it).
+
+    For the random intercept and slope these are the Cholesky diagonal (``re_names[1]`` is the slope's
+    variance given the intercept: zero for a zero slope variance and for a correlation of +-1).
+    """
+    low, vc = _theta(result)
+    k = len(low)
+    diag_pos = [i * (i + 1) // 2 + i for i in range(k)]  # packed index of theta[i, i]
+    items = [(n, low[i, i], diag_pos[i]) for i, n in enumerate(re_names[:k])]
+    items += [(n, vc[j], k * (k + 1) // 2 + j) for j, n in enumerate(vc_names)]
+    out = []
+    for name, at, pos in items:
+        if not np.isfinite(at) or at < SINGULAR_TOL:
+            out.append(name)
+            continue
+        if at >= INTERIOR_THETA:  # far from the boundary: no refit (the costly part of a model's fit)
+            continue
+        llf, _ = _boundary_fit(result.model, result, [pos])
+        if llf >= result.llf:
+            out.append(name)
+    return out
+
+
+def _refit_vc_at_boundary(result, vc_names: list[str], singular: list[str]):
+    """The REML fit with the singular variance components held at the tolerance, if it is at least
+    as good as ``result`` (else None): the estimates at the optimum statsmodels stopped short of."""
+    from statsmodels.regression.mixed_linear_model import MixedLMParams
+    model = result.model
+    k = np.atleast_2d(np.asarray(result.cov_re)).shape[0]
+    pos = [k * (k + 1) // 2 + j for j, n in enumerate(vc_names) if n in singular]
+    if not pos:
+        return None
+    llf, packed = _boundary_fit(model, result, pos)
+    mask = MixedLMParams.from_components(fe_params=np.ones(model.k_fe), cov_re=np.ones((k, k)),
+                                         vcomp=np.array([0.0 if n in singular else 1.0 for n in vc_names]))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            res = model.fit(reml=True, start_params=packed, free=mask, method=["lbfgs"])
+        except Exception:  # statsmodels raises assorted linear-algebra and value errors
+            return None
+    return res if np.isfinite(res.llf) and res.llf >= result.llf else None
 
 
 def _term_name(name: str) -> str:
@@ -292,13 +415,38 @@ def term_df(names: list[str], *, n_obs: int, n_groups: int, n_frequencies: int, 
     return out
 
 
+def fixed_effects_cov(res) -> np.ndarray:
+    """Covariance of the fixed effects, sigma^2 (X' V^-1 X)^-1 with V = I + Z Psi Z' + sum_j s_j M_j M_j'
+    the marginal covariance relative to the residual variance, at the REML estimates (Laird and Ware 1982;
+    what lme4's ``vcov`` reports). statsmodels' ``cov_params`` inverts the whole REML Hessian instead, whose
+    fixed-by-variance cross terms made its standard errors up to 8 % larger than lme4's on the study's
+    models (tests/stats/test_r_agreement.py)."""
+    model = res.model
+    scale = float(res.scale)
+    psi = np.atleast_2d(np.asarray(res.cov_re_unscaled, dtype=float)) if model.k_re else np.zeros((0, 0))
+    vcomp = np.atleast_1d(np.asarray(res.vcomp, dtype=float)) / scale
+    mats = model.exog_vc.mats if vcomp.size else []
+    xtx = np.zeros((model.k_fe, model.k_fe))
+    for g in range(len(model.group_labels)):
+        X = model.exog_li[g]
+        V = np.eye(len(X))
+        if model.k_re:
+            Z = model.exog_re_li[g]
+            V += Z @ psi @ Z.T
+        for j, per_group in enumerate(mats):
+            M = per_group[g]
+            V += vcomp[j] * (M @ M.T)
+        xtx += X.T @ np.linalg.solve(V, X)
+    return scale * np.linalg.inv(xtx)
+
+
 def _fixed_rows(res, base: dict, dfs: list[float]) -> list[dict]:
     names = list(res.model.exog_names)
     k = len(names)
     fe = np.asarray(res.fe_params, dtype=float)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        cov = np.asarray(res.cov_params(), dtype=float)[:k, :k]
+        cov = fixed_effects_cov(res)  # a singular X' V^-1 X raises: the model is reported failed, with why
         se = np.sqrt(np.where(np.diag(cov) >= 0, np.diag(cov), np.nan))
     i0 = names.index("Intercept") if "Intercept" in names else None
     rows = []
@@ -333,7 +481,7 @@ def _variance_rows(res, base: dict, re_names: list[str], vc_names: list[str]) ->
     return rows
 
 
-def _lrt_mixture(stat: float) -> float:
+def lrt_mixture_p(stat: float) -> float:
     """P-value of the random-slope LRT: 50:50 mixture of chi2(1) and chi2(2) (Self and Liang 1987)."""
     if not np.isfinite(stat):
         return np.nan
@@ -390,6 +538,30 @@ def not_fitted_causes(fits: pd.DataFrame) -> dict[str, int]:
     return out
 
 
+def design_problem(data: pd.DataFrame, n_groups: int, min_participants: int, pooled: bool) -> str | None:
+    """Why a model of these rows has no random effects or no slope worth fitting (None: it has both)."""
+    if n_groups < min_participants:
+        return f"{n_groups} participant(s) < {min_participants}: too few groups for random effects"
+    if data[SLOPE].round(12).nunique() < 2:
+        return "fewer than two distinct seat accelerations: no slope"
+    if not pooled and _levels(data) < MIN_LEVELS:
+        return (f"{_levels(data)} magnitude level(s) < {MIN_LEVELS}: the slope would rest on "
+                "between-person differences at one magnitude")
+    return None
+
+
+def without_flat_frequencies(data: pd.DataFrame, freqs: list[float], notes: list[str]):
+    """A pooled model's rows without its frequencies of fewer than :data:`MIN_LEVELS` magnitude levels
+    (said in ``notes``): ``(rows, frequencies kept, frequencies left out)``."""
+    flat = [f for f, g in data.groupby("frequency_hz") if _levels(g) < MIN_LEVELS]
+    if not flat:
+        return data, freqs, flat
+    notes.append(f"left out of the pooled model, fewer than {MIN_LEVELS} magnitude levels: "
+                 + ", ".join(f"{f:g} Hz" for f in flat))
+    return (data[~data["frequency_hz"].isin(flat)].reset_index(drop=True), [f for f in freqs if f not in flat],
+            flat)
+
+
 def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float, centre: float,
               covariates: list[str], notes: list[str], min_participants: int = 3,
               optimisers=OPTIMISERS) -> dict:
@@ -413,25 +585,17 @@ def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float,
     if pooled:
         # A frequency with fewer than MIN_LEVELS magnitude levels has no slope worth the name: its slope
         # would rest on between-person scatter of one level (and with one acceleration X is singular).
-        flat = [f for f, g in data.groupby("frequency_hz") if _levels(g) < MIN_LEVELS]
+        data, freqs, flat = without_flat_frequencies(data, freqs, notes)
         if flat:
-            notes.append(f"left out of the pooled model, fewer than {MIN_LEVELS} magnitude levels: "
-                         + ", ".join(f"{f:g} Hz" for f in flat))
-            data = data[~data["frequency_hz"].isin(flat)].reset_index(drop=True)
-            freqs = [f for f in freqs if f not in flat]
             n_groups = int(data["participant"].nunique()) if len(data) else 0
             fit_row.update(n_obs=int(len(data)), n_groups=n_groups, n_frequencies=len(freqs))
             if len(data) == 0:
                 return skip(f"every frequency has fewer than {MIN_LEVELS} magnitude levels")
     if len(data) == 0:
         return skip("no recorded ratings with a seat acceleration")
-    if n_groups < min_participants:
-        return skip(f"{n_groups} participant(s) < {min_participants}: too few groups for random effects")
-    if data[SLOPE].round(12).nunique() < 2:
-        return skip("fewer than two distinct seat accelerations: no slope")
-    if not pooled and _levels(data) < MIN_LEVELS:
-        return skip(f"{_levels(data)} magnitude level(s) < {MIN_LEVELS}: the slope would rest on "
-                    "between-person differences at one magnitude")
+    why = design_problem(data, n_groups, min_participants, pooled)
+    if why:
+        return skip(why)
 
     try:
         return _fit(data, out, fit_row, base, scope=scope, freqs=freqs, n_groups=n_groups, covariates=covariates,
@@ -467,10 +631,12 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
     warn_all += [f"REML intercept+slope {w}" for w in full.warnings]
     chosen, re_formula, structure = full, "~" + SLOPE, "intercept+slope"
     bnd: list[str] = []
+    singular: list[str] = []
     if full.result is not None:
         exog_re = full.result.model.exog_re
         bnd = boundary_components(full.result, exog_re, ["Group", SLOPE], vc_names)
-    if full.result is None or SLOPE in bnd or "singular cov_re" in bnd:
+        singular = singular_components(full.result, ["Group", SLOPE], [])
+    if full.result is None or singular:
         why = ("random slope fit failed" if full.result is None else
                "random slope variance on the boundary" if SLOPE in bnd else "random-effects covariance singular")
         red = fit_mixedlm(model("1"), True, optimisers)
@@ -484,6 +650,14 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
         return out
     if vc_names:
         structure += " + participant:frequency"
+        singular_vc = singular_components(chosen.result, [], vc_names)
+        if singular_vc:
+            better = _refit_vc_at_boundary(chosen.result, vc_names, singular_vc)
+            if better is not None:
+                chosen = Fit(better, bool(better.converged), chosen.optimiser + "+boundary", chosen.warnings)
+                warn_all.append("REML: " + ", ".join(singular_vc) + " at zero: refitted with it held at the "
+                                f"boundary (relative SD {SINGULAR_TOL:g})")
+        bnd = sorted(set(bnd) | set(singular_vc), key=[*bnd, *singular_vc].index)
     res = chosen.result
     re_names = ["Group", SLOPE] if re_formula != "1" else ["Group"]
 
@@ -516,7 +690,7 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
         converged=bool(chosen.converged), boundary=bool(bnd), boundary_components=",".join(
             {"Group": "participant_intercept", SLOPE: f"participant_{SLOPE}"}.get(b, b) for b in bnd),
         optimiser=chosen.optimiser, re_structure=structure, warnings=" | ".join(warn_all),
-        lrt_stat=lrt, lrt_p=_lrt_mixture(lrt), covariates_lrt_stat=cov_stat, covariates_lrt_df=int(cov_df),
+        lrt_stat=lrt, lrt_p=lrt_mixture_p(lrt), covariates_lrt_stat=cov_stat, covariates_lrt_df=int(cov_df),
         covariates_lrt_p=cov_p)
     if not chosen.converged:
         fit_row["status"] = "not converged"
@@ -528,7 +702,37 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
     return out
 
 
-def _frame(rows, columns, dtypes=None) -> pd.DataFrame:
+def model_tasks(ratings: pd.DataFrame, keep: list[str], per_frequency: bool, pooled: bool, extra: tuple) -> list:
+    """One task per model: ``(mode, scope, frequency_hz, rows, *extra)``, per mode its frequencies in
+    order (``per_frequency``) and then its pooled model (``pooled``; frequency NaN)."""
+    tasks = []
+    for mode in (sorted(ratings["mode"].unique()) if len(ratings) else []):
+        r_mode = ratings.loc[ratings["mode"] == mode, keep]
+        if per_frequency:
+            for f in sorted(r_mode["frequency_hz"].unique()):
+                tasks.append((mode, "per_frequency", float(f), r_mode[r_mode["frequency_hz"] == f], *extra))
+        if pooled:
+            tasks.append((mode, "pooled", np.nan, r_mode, *extra))
+    return tasks
+
+
+def fit_all(fit_task, tasks: list, keys: tuple[str, ...], *, jobs: int, desc: str) -> dict[str, list]:
+    """``fit_task`` over ``tasks`` (:func:`pipeline.parallel.map_items`), each returning row lists under
+    ``keys``; the lists concatenated in the tasks' order. The largest fits go first (longest-processing-
+    time order), so that no worker is left with a pooled model at the end while the other idles."""
+    from pipeline.parallel import map_items
+
+    order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][3]))
+    done = dict(zip(order, map_items(fit_task, [tasks[i] for i in order], jobs=jobs, desc=desc)))
+    out: dict[str, list] = {k: [] for k in keys}
+    for i in range(len(tasks)):
+        for k in keys:
+            out[k] += done[i][k]
+    return out
+
+
+def frame(rows, columns, dtypes=None) -> pd.DataFrame:
+    """A fits/fixed/variance table from row dicts: ``columns`` in order, ``frequency_hz`` float, ``dtypes``."""
     df = pd.DataFrame(rows, columns=columns)
     df["frequency_hz"] = df["frequency_hz"].astype(float)
     return df.astype(dtypes or {})
@@ -554,37 +758,20 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
     ``jobs`` > 1 fits the models in that many processes
     (:func:`pipeline.parallel.map_items`); the tables are the same.
     """
-    from pipeline.parallel import map_items
-
     covariates = list(covariates)
     unknown = [c for c in covariates if c not in COVARIATES]
     if unknown:
         raise ValueError(f"unknown covariate(s) {unknown}; valid: {', '.join(COVARIATES)}")
     keep = [c for c in ("participant", "mode", "frequency_hz", "level", "rating", accel, *COVARIATES)
             if c in ratings.columns]
-    tasks = []
-    for mode in (sorted(ratings["mode"].unique()) if len(ratings) else []):
-        r_mode = ratings.loc[ratings["mode"] == mode, keep]
-        if per_frequency:
-            for f in sorted(r_mode["frequency_hz"].unique()):
-                tasks.append((mode, "per_frequency", float(f), r_mode[r_mode["frequency_hz"] == f], covariates,
-                              min_participants, optimisers, accel))
-        if pooled:
-            tasks.append((mode, "pooled", np.nan, r_mode, covariates, min_participants, optimisers, accel))
+    tasks = model_tasks(ratings, keep, per_frequency, pooled, (covariates, min_participants, optimisers, accel))
     if len(ratings) < SERIAL_BELOW:
         jobs = 1  # starting worker processes (each imports statsmodels, ~1 s) costs more than these fits
-    # The largest fits first (longest-processing-time order), so that no worker is left with a pooled
-    # model at the end while the other idles; the tables keep the tasks' order.
-    order = sorted(range(len(tasks)), key=lambda i: -len(tasks[i][3]))
-    done = dict(zip(order, map_items(_fit_task, [tasks[i] for i in order], jobs=jobs, desc="mixed models")))
-    fixed, variance, fits = [], [], []
-    for got in (done[i] for i in range(len(tasks))):
-        fixed += got["fixed"]
-        variance += got["variance"]
-        fits += got["fits"]
+    rows = fit_all(_fit_task, tasks, ("fixed", "variance", "fits"), jobs=jobs, desc="mixed models")
+    fixed, variance, fits = rows["fixed"], rows["variance"], rows["fits"]
     return {
-        "fixed": _frame(fixed, FIXED_COLUMNS),
-        "variance": _frame(variance, VARIANCE_COLUMNS),
-        "fits": _frame(fits, FITS_COLUMNS, {"n_obs": "int64", "n_groups": "int64", "n_frequencies": "int64",
+        "fixed": frame(fixed, FIXED_COLUMNS),
+        "variance": frame(variance, VARIANCE_COLUMNS),
+        "fits": frame(fits, FITS_COLUMNS, {"n_obs": "int64", "n_groups": "int64", "n_frequencies": "int64",
                                             "converged": bool, "boundary": bool, "covariates_lrt_df": "int64"}),
     }
