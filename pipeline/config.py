@@ -77,7 +77,7 @@ def _parse_text(source, where, value, allowed):
     if not isinstance(value, str):
         raise InputError(source, where, f"expected str, got {value!r}")
     if allowed is not None and value not in allowed:
-        raise InputError(source, where, f"{value!r} is not one of {', '.join(allowed)}")
+        raise InputError(source, where, f"{value!r} is not one of {', '.join(allowed)}{_suggest(value, allowed)}")
     return value
 
 
@@ -226,6 +226,11 @@ class Metrics:
         return ("Wk",) if axis == "z" else ("Wd",)
 
 
+# [statistics] angular_measure -> the ratings.parquet column pitch and roll are read against
+ANGULAR_MEASURES = {"seat_z": "seat_rms_ms2", "iso_equivalent": "seat_iso_equivalent_ms2",
+                    "total_value": "seat_total_value_ms2"}
+
+
 @dataclass(frozen=True)
 class Statistics:
     """The discomfort statistics (``[statistics]``: ``pipeline.stats``, stage ``statistics``)."""
@@ -243,6 +248,14 @@ class Statistics:
                                          "at this seat RMS acceleration.", NUMBER, unit="m/s^2", rules=(POSITIVE,))
     min_participants: int = setting(3, "With fewer participants the mixed model is not fitted (and the report "
                                     "says so).", INTEGER, rules=(_at_least(2),))
+    angular_measure: str = setting(
+        "seat_z", "What pitch and roll ratings are read against (heave always uses seat_z): seat_z, the vertical "
+        "seat RMS at the seat reference point; iso_equivalent, the We-weighted seat rotation times ISO 2631-1's "
+        "factors (pitch 0.40, roll 0.63 m/rad); total_value, the seat's ISO 2631-1 vibration total value. The "
+        "report compares all three.", TEXT, allowed=tuple(ANGULAR_MEASURES))
+    ordinal_quadrature_points: int = setting(
+        10, "Adaptive Gauss-Hermite points of the ordinal (cumulative-logit) mixed models' random intercept "
+        "(1: the Laplace approximation; R ordinal::clmm's nAGQ).", INTEGER, rules=(_at_least(1),))
 
 
 @dataclass(frozen=True)

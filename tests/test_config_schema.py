@@ -15,43 +15,45 @@ IDS = [f"{section}.{f.name}" for section, f in SETTINGS]
 
 # A config with every key set (and off its default). The expected as_dict() JSON below is the output of the
 # implementation before the single declaration (computed then, not from the code under test): as_dict() feeds
-# cache keys and provenance, so it must not change by a byte.
+# cache keys and provenance, so it must not change by a byte; a new setting adds its key and nothing else
+# (statistics.angular_measure and ordinal_quadrature_points, issue 12).
 FULL = {
     "design": {"seat_reference_x_m": 0.25, "seat_reference_y_m": -1},
     "metrics": {"weightings": ["Wk", "Wf"], "mtvv_tau_s": 2, "mtvv_method": "exponential",
                 "channel_weightings": {"seat_z": ["Wk", "Wc"], "floor_x": "Wd,We"}},
     "statistics": {"covariates": ["weight_kg", "sex"], "dci_accelerations_ms2": [0.2, 1],
                    "contour_ratings": [3], "contour_reference_hz": 5, "sensitive_accel_ms2": 0.25,
-                   "min_participants": 4},
+                   "min_participants": 4, "angular_measure": "total_value",
+                   "ordinal_quadrature_points": 5},
     "discrepancy": {"enabled": False, "occupant": "human", "bootstrap": 0, "max_effects": 2},
 }
 AS_DICT_JSON = {
     "default": (
         '{"design": {"seat_reference_x_m": -0.1, "seat_reference_y_m": -0.37}, "discrepancy": {"bootstrap": 19, '
         '"enabled": true, "max_effects": 3, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
-        '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": null}, "statistics": {"contour_ratings": '
+        '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": null}, "statistics": {"angular_measure": "seat_z", "contour_ratings": '
         '[2.0, 3.0, 4.0], "contour_reference_hz": 4.0, "covariates": [], "dci_accelerations_ms2": [0.1, 0.16, '
-        '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "sensitive_accel_ms2": 0.4}}'),
+        '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "ordinal_quadrature_points": 10, "sensitive_accel_ms2": 0.4}}'),
     "full": (
         '{"design": {"seat_reference_x_m": 0.25, "seat_reference_y_m": -1.0}, "discrepancy": {"bootstrap": 0, '
         '"enabled": false, "max_effects": 2, "occupant": "human"}, "metrics": {"channel_weightings": '
         '{"floor_x": ["Wd", "We"], "seat_z": ["Wk", "Wc"]}, "mtvv_method": "exponential", "mtvv_tau_s": 2.0, '
-        '"weightings": ["Wk", "Wf"]}, "statistics": {"contour_ratings": [3.0], "contour_reference_hz": 5.0, '
+        '"weightings": ["Wk", "Wf"]}, "statistics": {"angular_measure": "total_value", "contour_ratings": [3.0], "contour_reference_hz": 5.0, '
         '"covariates": ["weight_kg", "sex"], "dci_accelerations_ms2": [0.2, 1.0], "min_participants": 4, '
-        '"sensitive_accel_ms2": 0.25}}'),
+        '"ordinal_quadrature_points": 5, "sensitive_accel_ms2": 0.25}}'),
     "weightings": (
         '{"design": {"seat_reference_x_m": -0.1, "seat_reference_y_m": -0.37}, "discrepancy": {"bootstrap": 19, '
         '"enabled": true, "max_effects": 3, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
-        '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": ["Wd"]}, "statistics": {"contour_ratings": '
+        '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": ["Wd"]}, "statistics": {"angular_measure": "seat_z", "contour_ratings": '
         '[2.0, 3.0, 4.0], "contour_reference_hz": 4.0, "covariates": [], "dci_accelerations_ms2": [0.1, 0.16, '
-        '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "sensitive_accel_ms2": 0.4}}'),
+        '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "ordinal_quadrature_points": 10, "sensitive_accel_ms2": 0.4}}'),
 }
 # The key order (unsorted JSON) of the old output too.
 AS_DICT_ORDER = {
     "design": ["seat_reference_x_m", "seat_reference_y_m"],
     "metrics": ["weightings", "mtvv_tau_s", "mtvv_method", "channel_weightings"],
     "statistics": ["covariates", "dci_accelerations_ms2", "contour_ratings", "contour_reference_hz",
-                   "sensitive_accel_ms2", "min_participants"],
+                   "sensitive_accel_ms2", "min_participants", "angular_measure", "ordinal_quadrature_points"],
     "discrepancy": ["enabled", "occupant", "bootstrap", "max_effects"],
 }
 
@@ -137,6 +139,7 @@ BREAKS_RULE = {
     "statistics.contour_reference_hz": [0, -4],
     "statistics.sensitive_accel_ms2": [0.0],
     "statistics.min_participants": [1, 0],
+    "statistics.ordinal_quadrature_points": [0, -3],
     "discrepancy.occupant": ["ballast:heavy", "ballast:0", "ballast", "robot", "ballast:-5"],
     "discrepancy.bootstrap": [-1],
     "discrepancy.max_effects": [0],

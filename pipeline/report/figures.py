@@ -217,6 +217,48 @@ def plot_fixed_effects(fixed: pd.DataFrame, out_png, *, term: str = "log10_accel
     return _finish(fig, out_png, "mixed-model fixed effect: rating slope on log10 seat acceleration", simulated)
 
 
+def category_probabilities(thresholds: np.ndarray, beta: float, x: np.ndarray) -> np.ndarray:
+    """P(Y = k) of a cumulative-logit model at linear predictor ``beta * x`` for a typical person (random
+    effect 0): F(theta_k - beta x) - F(theta_{k-1} - beta x), F logistic, theta_{-1} = -inf, theta_K = +inf
+    (Agresti 2010, eq. 3.3). Rows: x; columns: the K + 1 categories."""
+    from scipy.special import expit
+
+    cum = expit(np.asarray(thresholds, float)[None, :] - beta * np.asarray(x, float)[:, None])
+    cum = np.hstack([np.zeros((len(cum), 1)), cum, np.ones((len(cum), 1))])
+    return np.diff(cum, axis=1)
+
+
+def plot_ordinal_probabilities(fixed: pd.DataFrame, thresholds: pd.DataFrame, fits: pd.DataFrame, out_png, *,
+                               simulated: bool = False) -> Path:
+    """Per mode, the pooled cumulative-logit mixed model's probability of each rating category against seat
+    acceleration for a typical person (random intercept 0, frequency shifts at their mean, 0)."""
+    plt = _plt()
+    fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
+    cmap = plt.get_cmap("viridis")
+    for ax, mode in zip(axes, MODES):
+        fit = fits[(fits["mode"] == mode) & (fits["scope"] == "pooled") & fits["status"].isin(["ok", "not converged"])]
+        th = thresholds[(thresholds["mode"] == mode) & (thresholds["scope"] == "pooled")]
+        sl = fixed[(fixed["mode"] == mode) & (fixed["scope"] == "pooled") & (fixed["term"] == "log10_accel")]
+        if not (len(fit) and len(th) and len(sl)):
+            _empty(ax)
+            ax.set_title(mode)
+            continue
+        centre, beta = float(fit["log10_accel_centre"].iloc[0]), float(sl["estimate"].iloc[0])
+        cats = [c for c in str(fit["categories"].iloc[0]).split(",") if c]
+        a = np.logspace(centre - 1.0, centre + 1.0, 200)
+        prob = category_probabilities(th["estimate"].to_numpy(float), beta, np.log10(a) - centre)
+        for k in range(prob.shape[1]):
+            label = cats[k] if k < len(cats) else f"category {k + 1}"
+            ax.plot(a, prob[:, k], color=cmap(k / max(1, prob.shape[1] - 1)), lw=1.4, label=label)
+        ax.set_xscale("log")
+        ax.set_title(f"{mode} (slope {beta:.1f} logits/decade)")
+        ax.set_xlabel("seat acceleration (m/s^2, the statistics' measure)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize=6, ncol=2, title="rating", title_fontsize=7)
+    axes[0].set_ylabel("probability of the rating (typical person)")
+    return _finish(fig, out_png, "ordinal mixed model: predicted probability of each rating", simulated)
+
+
 def plot_variance_components(variance: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Per-frequency variance components (random intercept, slope, residual) against frequency."""
     plt = _plt()

@@ -441,3 +441,35 @@ def _combine(coefficients: dict[int, float], rows) -> np.ndarray:
 def _members(i: int, combos) -> dict[int, float]:
     """Channel i as a combination of measured channels: itself, or its combination."""
     return {i: 1.0} if combos[i] is None else combos[i]
+
+
+# --- rectilinear equivalents of rotation and the vibration total value (comfort) ---------------
+
+# ISO 2631-1:1997 clause 8.2.2 (comfort, seated person, supporting seat surface): the
+# multiplying factors of the rotational axes, in m/rad, which turn a We-weighted angular
+# acceleration (rad/s^2) into a rectilinear equivalent (m/s^2); the translational axes of the
+# seat surface have k_x = k_y = k_z = 1.
+ROTATION_FACTORS_M_PER_RAD = {"rx": 0.63, "ry": 0.40, "rz": 0.20}  # roll, pitch, yaw
+SEAT_TRANSLATION_FACTORS = {"x": 1.0, "y": 1.0, "z": 1.0}
+
+
+def rotational_equivalent(aw_angular, axis: str):
+    """The rectilinear equivalent r * a_w (m/s^2) of a We-weighted angular value ``aw_angular``
+    (rad/s^2; an RMS, VDV or MTVV: each scales by the same factor) about ``axis`` ('rx' roll,
+    'ry' pitch, 'rz' yaw), ISO 2631-1:1997 clause 8.2.2 (r_x 0.63, r_y 0.40, r_z 0.20 m/rad)."""
+    try:
+        r = ROTATION_FACTORS_M_PER_RAD[axis]
+    except KeyError:
+        raise ValueError(f"unknown rotational axis {axis!r}; valid: {', '.join(ROTATION_FACTORS_M_PER_RAD)}") from None
+    return r * np.asarray(aw_angular, dtype=float) if np.ndim(aw_angular) else r * float(aw_angular)
+
+
+def vibration_total_value(components) -> float:
+    """The vibration total value a_v = sqrt(sum (k_j a_wj)^2), m/s^2, of already factored weighted
+    RMS values ``components`` (m/s^2; ISO 2631-1:1997 clause 6.5, eq. (9), with the rotational
+    axes of clause 8.2.2 included as their rectilinear equivalents). NaN when none is given or
+    any is not finite: a total over fewer axes than asked for would not be that total."""
+    values = np.asarray(list(components), dtype=float)
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        return float("nan")
+    return float(np.sqrt(np.sum(values ** 2)))

@@ -28,7 +28,7 @@ import pyarrow as pa
 from pipeline.config import Metrics, StudyConfig
 from pipeline.errors import InputError
 from pipeline.parallel import map_items
-from pipeline.signal.metrics import combined_metrics, steady_slice
+from pipeline.signal.metrics import combined_metrics, rotational_equivalent, steady_slice, vibration_total_value
 from pipeline.stages.common import (derived_channels, levels_digest, load_run, rejection_rows, rows_file,
                                     stage_rejections, store_rows, stored_rows, summary, update_rejected)
 from pipeline.tables import StreamingTable, cache_key, is_current, pandas_schema, provenance
@@ -115,7 +115,52 @@ def run_table(run: dict, channels: list[dict], signals: dict, metrics_cfg: Metri
         "clipped_samples": attr("clipped_samples"), "derived_from": attr("from"),
         "window_start_s": [steady.start / fs] * k, "window_end_s": [steady.stop / fs] * k,
     }
-    return pa.table(columns, schema=RUN_SCHEMA)
+    return pa.table(add_seat_measures(columns), schema=RUN_SCHEMA)
+
+
+# The seat's rectilinear measures of rotation (ISO 2631-1:1997 clause 8.2.2) and its vibration
+# total value (clause 6.5, eq. 9), as rows of their own: what the statistics' angular_measure reads.
+SEAT_EQUIVALENTS = {"seat_pitch": "seat_pitch_equivalent", "seat_roll": "seat_roll_equivalent"}
+SEAT_TOTAL_VALUE = "seat_total_value"
+_SCALED = ("rms", "weighted_rms", "peak", "vdv", "mtvv")  # scale with the factor; the ratios do not
+
+
+def add_seat_measures(columns: dict[str, list]) -> dict[str, list]:
+    """One run's metric columns with the seat's measures appended (when their inputs are there):
+
+    - ``seat_pitch_equivalent`` / ``seat_roll_equivalent``: the We row of ``seat_pitch`` /
+      ``seat_roll`` times r_y = 0.40 / r_x = 0.63 m/rad (every level metric scales by r; crest
+      factor and ratios are unchanged), m/s^2;
+    - ``seat_total_value`` (weighting ``Wk+We``): sqrt(a_wz^2 + (r_y a_w,pitch)^2 + (r_x a_w,roll)^2)
+      of the seat's Wk vertical and We angular weighted RMS, m/s^2, in ``weighted_rms`` only
+      (a total of RMS values: the standard gives no total peak, MTVV or crest factor).
+    """
+    col = {key: list(values) for key, values in columns.items()}
+    at = {(c, w): i for i, (c, w) in enumerate(zip(col["channel"], col["weighting"]))}
+    new: list[dict] = []
+    for source, name in SEAT_EQUIVALENTS.items():
+        i = at.get((source, "We"))
+        if i is None:
+            continue
+        row = {key: values[i] for key, values in col.items()}
+        r = rotational_equivalent(1.0, row["axis"])
+        row.update({key: r * row[key] for key in _SCALED}, channel=name, quantity="linear", unit="m/s^2",
+                   vdv_unit="m/s^1.75", derived_from=f"{source} We x {r:g} m/rad (ISO 2631-1 8.2.2)")
+        new.append(row)
+    z = at.get(("seat_z", "Wk"))
+    if z is not None and new:
+        row = {key: values[z] for key, values in col.items()}
+        total = vibration_total_value([col["weighted_rms"][z], *(e["weighted_rms"] for e in new)])
+        row.update({key: np.nan for key in ("rms", "peak", "crest_factor", "vdv", "mtvv", "mtvv_ratio", "vdv_ratio")},
+                   weighted_rms=total, channel=SEAT_TOTAL_VALUE, weighting="Wk+We", axis="total",
+                   flag_mtvv_ratio=False, flag_vdv_ratio=False, flag_crest_factor=False,
+                   derived_from="seat_z Wk, " + ", ".join(e["channel"] for e in new) + " (ISO 2631-1 6.5 eq. 9)",
+                   clipped_samples=int(row["clipped_samples"]) + sum(int(e["clipped_samples"]) for e in new))
+        new.append(row)
+    for row in new:
+        for key in col:
+            col[key].append(row[key])
+    return col
 
 
 # --- the per-run rows stored by extract ------------------------------------------

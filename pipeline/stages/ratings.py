@@ -5,8 +5,12 @@ Reads every sheet (``pipeline.io.ratings``) and the participant table
 extracted runs, and joins each kept rating to its run's seat metrics: the seat
 vertical acceleration at the seat reference point, unweighted and Wk-weighted
 (the thesis plots every mode's ratings against this rectilinear seat RMS), its
-VDV and MTVV, the floor's, and for pitch and roll runs the seat's angular
-acceleration unweighted and We-weighted.
+VDV and MTVV, the floor's, the seat's vibration total value (ISO 2631-1 6.5,
+``seat_total_value_ms2``), and for pitch and roll runs the seat's angular
+acceleration unweighted and We-weighted and its rectilinear equivalent
+(``seat_iso_equivalent_ms2``: the We value times r_y 0.40 or r_x 0.63 m/rad,
+ISO 2631-1 8.2.2). ``[statistics] angular_measure`` chooses which of these the
+pitch and roll statistics are read against.
 """
 
 from __future__ import annotations
@@ -35,10 +39,13 @@ SEAT_METRICS = [
     ("seat_wk_mtvv_ms2", "seat_z", "Wk", "mtvv"),
     ("floor_rms_ms2", "floor_z", "none", "rms"),
     ("floor_wk_rms_ms2", "floor_z", "Wk", "weighted_rms"),
+    ("seat_total_value_ms2", "seat_total_value", "Wk+We", "weighted_rms"),
 ]
+# (output column, metrics channel with {axis} = pitch or roll, weighting, metric): for pitch and roll runs
 ANGULAR_METRICS = [
-    ("seat_angular_rms_rads2", "none", "rms"),
-    ("seat_angular_we_rms_rads2", "We", "weighted_rms"),
+    ("seat_angular_rms_rads2", "seat_{axis}", "none", "rms"),
+    ("seat_angular_we_rms_rads2", "seat_{axis}", "We", "weighted_rms"),
+    ("seat_iso_equivalent_ms2", "seat_{axis}_equivalent", "We", "weighted_rms"),
 ]
 
 
@@ -48,11 +55,11 @@ def seat_metrics(metrics: pd.DataFrame, runs: pd.DataFrame) -> pd.DataFrame:
     idx = metrics.set_index(["trial_id", "channel", "weighting"]) if len(metrics) else None
     for col, channel, weighting, metric in SEAT_METRICS:
         out[col] = _pick(idx, out.index, channel, weighting, metric)
-    for col, weighting, metric in ANGULAR_METRICS:
+    for col, channel, weighting, metric in ANGULAR_METRICS:
         vals = np.full(len(out), np.nan)
         for axis in ("pitch", "roll"):
             sel = (out["mode"] == axis).to_numpy()
-            vals[sel] = _pick(idx, out.index[sel], f"seat_{axis}", weighting, metric)
+            vals[sel] = _pick(idx, out.index[sel], channel.format(axis=axis), weighting, metric)
         out[col] = vals
     return out.drop(columns=["mode"]).rename(columns={"clipped": "run_clipped"}).reset_index()
 

@@ -158,8 +158,11 @@ def _report(ctx: StageContext) -> StageResult:
 
 
 LEDGER = "out:rejected.parquet"
+# pipeline.stages.statistics.TABLES, written out so that the command line starts without the statistics
+# libraries (tests/stages/test_registry.py checks that the two agree)
 _STATS_TABLES = ("discomfort_curves", "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance",
-                 "mixed_effects_fits", "power_law", "contours")
+                 "mixed_effects_fits", "power_law", "contours", "measure_comparison", "ordinal_fixed",
+                 "ordinal_thresholds", "ordinal_fits")
 
 STAGES: tuple[Stage, ...] = (
     Stage("extract", "read Dynosoft exports -> runs, channels, signals (and each run's metric and "

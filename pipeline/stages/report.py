@@ -42,7 +42,7 @@ INDEX = "index.html"
 FIGURES = "figures"
 TABLES = ("runs", "channels", "trial_metrics", "transmissibility", "ratings", "rejected", "discomfort_curves",
           "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance", "mixed_effects_fits", "power_law",
-          "contours", "predicted_dci")
+          "contours", "predicted_dci", "measure_comparison", "ordinal_fixed", "ordinal_thresholds", "ordinal_fits")
 #: reports/ files shown when present (stage model-report)
 EXTRA_CSV = ("model_vs_thesis.csv",)
 #: the discrepancy stage's result, shown when present
@@ -195,6 +195,15 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
                      "frequency) against the inverse ISO 2631-1 weighting (Wk heave, We pitch/roll), normalised the "
                      "same way; beyond the thesis.",
                      lambda p: F.plot_contours(t["contours"], p, **sim)))
+    if all(t.get(k) is not None for k in ("ordinal_fixed", "ordinal_thresholds", "ordinal_fits")):
+        jobs.append(("ordinal_probabilities.png",
+                     "Ordinal (cumulative-logit) mixed model pooled per mode: the predicted probability of each "
+                     "rating against seat acceleration for a typical person (participant effect 0, the frequency "
+                     "shifts at their mean); the curves cross where one rating becomes likelier than the next. "
+                     "The x axis is the statistics' measure (pitch and roll: [statistics] angular_measure); "
+                     "beyond the thesis.",
+                     lambda p: F.plot_ordinal_probabilities(t["ordinal_fixed"], t["ordinal_thresholds"],
+                                                            t["ordinal_fits"], p, **sim)))
     if t.get("predicted_dci") is not None:
         jobs.append(("predicted_dci.png",
                      "Predicted discomfort index: the integrated 10-DOF model's seat RMS for the road input (top) "
@@ -256,6 +265,7 @@ FIGURE_INPUTS = {
     "fixed_effects_slope.png": ("mixed_effects_fixed.parquet",),
     "variance_components.png": ("mixed_effects_variance.parquet",),
     "contours_vs_iso.png": ("contours.parquet",),
+    "ordinal_probabilities.png": ("ordinal_fixed.parquet", "ordinal_thresholds.parquet", "ordinal_fits.parquet"),
     "predicted_dci.png": ("predicted_dci.parquet",),
     "transmissibility_": ("transmissibility.parquet",),
     "sim_p20_vs_thesis.png": ("ratings.parquet", "p20/ratings.parquet"),
@@ -445,6 +455,48 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                               else "every model fitted."))
         add("Mixed-model fits", note, H.table(flagged.drop(columns="_flag").assign(flag=flagged["_flag"]), flag="flag"),
             anchor="fits")
+    comp = t.get("measure_comparison")
+    if comp is not None and len(comp):
+        measure = (summ or {}).get("angular_measure", "seat_z")
+        add("Pitch and roll: how much the findings depend on the angular measure",
+            H.paragraph(f"The statistics read pitch and roll against [statistics] angular_measure = {measure}. "
+                        "The same analyses under every measure: seat_z, the vertical seat RMS at the seat reference "
+                        "point; iso_equivalent, the We-weighted seat rotation times ISO 2631-1's factors (pitch "
+                        "0.40, roll 0.63 m/rad); total_value, the seat's vibration total value (ISO 2631-1 6.5). "
+                        "Most sensitive frequency: highest mean rating at the sensitive acceleration (empty where "
+                        "no participant reached it under that measure); contour: lowest acceleration giving the "
+                        "contour rating, and its shape departure from the inverse ISO weighting (log10 RMS); "
+                        "pooled slope: rating points per decade, 95 % interval. Heave is the same under all."),
+            H.table(comp.drop(columns=["sensitive_accel_ms2"], errors="ignore")), anchor="angular-measure")
+    ofx, ofits = t.get("ordinal_fixed"), t.get("ordinal_fits")
+    if ofx is not None and ofits is not None and fits is not None:
+        lin = t.get("mixed_effects_fixed")
+        rows = []
+        for mode in sorted(set(ofits["mode"])):
+            def pooled(df, m=mode):
+                r = df[(df["mode"] == m) & (df["scope"] == "pooled") & (df["term"] == "log10_accel")]
+                return r.iloc[0] if len(r) else None
+            lr, orow = (pooled(lin) if lin is not None else None), pooled(ofx)
+            of = ofits[(ofits["mode"] == mode) & (ofits["scope"] == "pooled")]
+            rows.append({"mode": mode,
+                         "linear_slope_rating_per_decade": lr["estimate"] if lr is not None else None,
+                         "linear_ci": f"{lr['ci_low']:.2f} to {lr['ci_high']:.2f}" if lr is not None else "",
+                         "ordinal_slope_logits_per_decade": orow["estimate"] if orow is not None else None,
+                         "ordinal_ci": f"{orow['ci_low']:.2f} to {orow['ci_high']:.2f}" if orow is not None else "",
+                         "ordinal_random_effects": of["re_structure"].iloc[0] if len(of) else "",
+                         "ordinal_participant_sd_logits": of["random_sd"].iloc[0] if len(of) else None,
+                         "ordinal_status": of["status"].iloc[0] if len(of) else "no model"})
+        oc = fit_counts(ofits)
+        add("Ordinal models beside the linear ones",
+            H.paragraph("The ratings are ordered categories; the cumulative-logit mixed models (thresholds on the "
+                        "scale's steps, a slope on centred log10 seat acceleration, a random participant intercept "
+                        "and, where the data support it, slope; adaptive Gauss-Hermite quadrature) use only their "
+                        "order. Their slope is in logits per decade (the log odds of a higher rating), the linear "
+                        "one in rating points per decade: compare signs, intervals and the ordering across modes, "
+                        "not the numbers. "
+                        f"{oc['fitted']} ordinal models fitted, {oc['not_converged']} not converged"
+                        + (f", {oc['not_fitted']} not fitted ({oc['why_not_fitted']})." if oc["not_fitted"] else ".")),
+            H.table(pd.DataFrame(rows)), anchor="ordinal")
     pr = t.get("predicted_dci")
     if pr is not None:
         source = "a SIMULATED study" if simulated else "this study's measurements"

@@ -89,7 +89,7 @@ def counts_from(ratings: pd.DataFrame, rejected: pd.DataFrame | None = None) -> 
     return {"overall": overall, "modes": modes}
 
 
-def _most_sensitive(dci: pd.DataFrame | None, mode: str, accel: float) -> dict:
+def most_sensitive(dci: pd.DataFrame | None, mode: str, accel: float) -> dict:
     out = {"frequency_hz": None, "mean_rating": None, "n_participants": 0, "seat_rms_ms2": float(accel),
            "definition": f"highest mean rating at {accel:g} m/s^2 seat RMS (dci_by_frequency)"}
     if dci is None or not len(dci):
@@ -104,7 +104,7 @@ def _most_sensitive(dci: pd.DataFrame | None, mode: str, accel: float) -> dict:
     return out
 
 
-def _most_sensitive_contour(contours: pd.DataFrame | None, mode: str, level: float = 3.0) -> dict:
+def most_sensitive_contour(contours: pd.DataFrame | None, mode: str, level: float = 3.0) -> dict:
     out = {"frequency_hz": None, "seat_rms_ms2": None, "rating_level": level,
            "definition": f"lowest seat RMS giving mean rating {level:g} (contours)"}
     if contours is None or not len(contours):
@@ -150,8 +150,8 @@ def summary(curves: pd.DataFrame, fixed: pd.DataFrame, variance: pd.DataFrame, f
         comps = {str(c): _num(v) for c, v in zip(var["component"], var["variance"])}
         out["modes"][mode] = {
             "counts": dict(counts.get("modes", {}).get(mode, {})),
-            "most_sensitive": _most_sensitive(dci, mode, sensitive_accel_ms2),
-            "most_sensitive_contour": _most_sensitive_contour(contours, mode),
+            "most_sensitive": most_sensitive(dci, mode, sensitive_accel_ms2),
+            "most_sensitive_contour": most_sensitive_contour(contours, mode),
             "mean_rating_by_level": by_level,
             "pooled_slope": ps,
             "slope_by_frequency": slopes,

@@ -100,3 +100,19 @@ def test_transmissibility_figure_with_the_model(tmp_path):
     assert img.shape[0] == round(9.0 * F.DPI)
     # no characterisation rows: still a figure
     _read_png(F.plot_transmissibility(t.assign(kind="exposure"), tmp_path / "tr2.png", None))
+
+
+def test_category_probabilities_of_a_cumulative_logit_model():
+    """P(Y = k) from the thresholds and slope: by hand for two cuts, and against the latent logistic
+    variable it describes (y* = beta x + e, e standard logistic, cut at the thresholds)."""
+    from pipeline.report.figures import category_probabilities
+
+    theta, beta, x = np.array([-1.0, 0.5]), 2.0, np.array([0.0, 0.3])
+    p = category_probabilities(theta, beta, x)
+    lo = 1 / (1 + np.exp(-(theta[0] - beta * x)))
+    hi = 1 / (1 + np.exp(-(theta[1] - beta * x)))
+    assert p == pytest.approx(np.column_stack([lo, hi - lo, 1 - hi]))
+    rng = np.random.default_rng(3)
+    latent = beta * 0.3 + rng.logistic(size=400_000)
+    counts = np.bincount(np.searchsorted(theta, latent), minlength=3) / latent.size
+    assert counts == pytest.approx(p[1], abs=3e-3)

@@ -368,3 +368,21 @@ def test_combined_metrics_equal_each_channel_alone():
         alone = channel_metrics(signals[i], fs, steady, w)
         for key, value in alone.items():
             assert got[key][r] == pytest.approx(value, rel=1e-9, abs=1e-12), (i, w, key)
+
+
+def test_rotational_equivalents_use_iso_2631_1_factors():
+    from pipeline.signal.metrics import rotational_equivalent
+    # ISO 2631-1:1997 8.2.2, seat surface, comfort: r_x 0.63, r_y 0.40, r_z 0.20 m/rad
+    assert rotational_equivalent(1.0, "rx") == 0.63
+    assert rotational_equivalent(2.5, "ry") == pytest.approx(1.0)
+    assert rotational_equivalent(np.array([1.0, 3.0]), "rz") == pytest.approx([0.2, 0.6])
+    with pytest.raises(ValueError, match="rotational axis"):
+        rotational_equivalent(1.0, "z")
+
+
+def test_vibration_total_value_is_the_root_sum_of_squares():
+    from pipeline.signal.metrics import vibration_total_value
+    assert vibration_total_value([0.3, 0.4]) == pytest.approx(0.5)          # ISO 2631-1 6.5 eq. (9)
+    assert vibration_total_value([0.2, 0.0, 0.0]) == pytest.approx(0.2)
+    assert np.isnan(vibration_total_value([]))
+    assert np.isnan(vibration_total_value([0.1, np.nan]))                   # not a total over fewer axes

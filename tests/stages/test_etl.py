@@ -106,10 +106,12 @@ def test_every_run_has_metrics_for_every_channel_and_default_weighting(processed
     runs = pd.read_parquet(processed / "runs.parquet")
     m = pd.read_parquet(processed / "trial_metrics.parquet")
     per_run = m.groupby("trial_id").size()
-    # 10 accelerometers + 9 derived channels, each unweighted and with its default weighting
-    assert set(per_run.index) == set(runs["trial_id"]) and (per_run == 19 * 2).all()
+    # 10 accelerometers + 9 derived channels, each unweighted and with its default weighting, and the seat's
+    # three ISO 2631-1 measures (pitch and roll equivalents, total value)
+    assert set(per_run.index) == set(runs["trial_id"]) and (per_run == 19 * 2 + 3).all()
     w = m.groupby(["quantity", "weighting"]).size()
-    assert set(w.index) == {("linear", "none"), ("linear", "Wk"), ("angular", "none"), ("angular", "We")}
+    assert set(w.index) == {("linear", "none"), ("linear", "Wk"), ("angular", "none"), ("angular", "We"),
+                            ("linear", "We"), ("linear", "Wk+We")}
     assert (m.loc[m["weighting"] == "none", "rms"] == m.loc[m["weighting"] == "none", "weighted_rms"]).all()
 
 
@@ -144,7 +146,8 @@ def test_weightings_option_applies_to_every_channel(toy_raw, tmp_path):
     assert main(["metrics", "--raw", str(toy_raw), "--out", str(tmp_path), "--jobs", "1",
                  "--weightings", "Wk,Wd,We"]) == 0
     m = pd.read_parquet(tmp_path / "trial_metrics.parquet")
-    assert (m.groupby(["trial_id", "channel"])["weighting"].apply(frozenset) ==
+    measured = m[~m["channel"].isin(["seat_pitch_equivalent", "seat_roll_equivalent", "seat_total_value"])]
+    assert (measured.groupby(["trial_id", "channel"])["weighting"].apply(frozenset) ==
             frozenset({"none", "Wk", "Wd", "We"})).all()
 
 

@@ -86,3 +86,11 @@ def test_readme_shows_the_registry():
     start = readme.index("<!-- registry:start")
     block = readme[readme.index("\n", start) + 1:readme.index("<!-- registry:end -->")]
     assert block.strip().splitlines() == markdown_rows(), "README's registry table is stale: regenerate it"
+
+
+def test_statistics_outputs_are_the_stages_tables():
+    from pipeline.stages import report, statistics
+    from pipeline.stages.registry import _STATS_TABLES
+
+    assert _STATS_TABLES == statistics.TABLES
+    assert set(statistics.TABLES) <= set(report.TABLES)  # the report reads every one

@@ -53,13 +53,16 @@ def test_page_and_figures_are_written(built, capsys):
     names = {p.name for p in (rep / "figures").glob("*.png")}
     for expected in ("ratings_vs_seat_heave.png", "mean_curves_pitch.png", "dci_by_frequency.png",
                      "fixed_effects_slope.png", "variance_components.png", "contours_vs_iso.png",
-                     "predicted_dci.png", "transmissibility_characterisation.png"):
+                     "predicted_dci.png", "transmissibility_characterisation.png", "ordinal_probabilities.png"):
         assert expected in names
     for ref in ("Figs 5.4-5.9", "Figs 5.29-5.34", "Tables 7.2-7.4"):  # captions cite the thesis
         assert ref in page
     for bad in ("http://", "https://", "<link"):
         assert bad not in page
     assert "Predicted discomfort index vs the thesis" in page and "Provenance" in page
+    # the angular measures side by side, and the ordinal slope beside the linear one (issue 12)
+    assert 'id="angular-measure"' in page and "iso_equivalent" in page and "total_value" in page
+    assert 'id="ordinal"' in page and "logits per decade" in page
 
 
 def test_simulated_banner_iff_simulated_txt(built, tmp_path):

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import shutil
 
 import numpy as np
@@ -16,7 +17,8 @@ from pipeline.stages import statistics
 from pipeline.tables import cache_key, read_provenance, sha256_file, write_table
 
 TABLES = ["discomfort_curves", "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance",
-          "mixed_effects_fits", "power_law", "contours"]
+          "mixed_effects_fits", "power_law", "contours", "measure_comparison", "ordinal_fixed", "ordinal_thresholds",
+          "ordinal_fits"]
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +40,7 @@ def computed(toy):
 
 def test_every_table_is_written_with_provenance(computed, capsys):
     raw, out, result = computed
-    assert result["tables"] == 8 and result["models"] == 4 + 3
+    assert result["tables"] == 12 and result["models"] == 4 + 3
     ratings_sha = sha256_file(out / "ratings.parquet")
     keys = set()
     for t in TABLES:
@@ -138,6 +140,52 @@ def test_settings_and_unusable_ratings(computed, tmp_path, capsys):
     rej = pd.read_parquet(work / "rejected.parquet")
     assert (rej["stage"] == "statistics").sum() == 1
     assert read_provenance(work / "mixed_effects_fits.parquet")["parameters"]["statistics"]["covariates"] == []
+
+
+def test_angular_measure_is_recorded_and_compared(computed, tmp_path):
+    """Pitch and roll are read against the chosen measure (heave never changes), every table says
+    which, and measure_comparison holds each mode under every measure."""
+    raw, out, _ = computed
+    ratings = pd.read_parquet(out / "ratings.parquet")
+    base = statistics.compute(ratings, None, config_mod.StudyConfig())
+    iso = statistics.compute(ratings, None, config_mod.from_dict({"statistics": {"angular_measure": "iso_equivalent"}}))
+    for name in (t for t in TABLES if t != "measure_comparison"):  # that one holds every measure
+        assert (iso[name]["angular_measure"] == "iso_equivalent").all(), name
+        assert (base[name]["angular_measure"] == "seat_z").all(), name
+    fits_b, fits_i = base["mixed_effects_fits"], iso["mixed_effects_fits"]
+    heave_b, heave_i = fits_b[fits_b["mode"] == "heave"], fits_i[fits_i["mode"] == "heave"]
+    pd.testing.assert_frame_equal(heave_b.drop(columns="angular_measure"), heave_i.drop(columns="angular_measure"))
+    # the pitch model's centre is the mean log10 of the ISO equivalent over its usable rows, computed here
+    rec = ratings[(ratings["mode"] == "pitch") & ratings["rating"].notna()]
+    centre = np.log10(rec["seat_iso_equivalent_ms2"]).mean()
+    got = fits_i[(fits_i["mode"] == "pitch") & (fits_i["scope"] == "pooled")]["log10_accel_centre"].iloc[0]
+    assert got == pytest.approx(centre, rel=1e-12)
+    assert got != pytest.approx(np.log10(rec["seat_rms_ms2"]).mean(), rel=1e-3)  # not the vertical one
+    comp = iso["measure_comparison"]
+    assert sorted(map(tuple, comp[["mode", "angular_measure"]].to_numpy())) == sorted(
+        [("heave", "iso_equivalent")] + [(m, a) for m in ("pitch", "roll") for a in config_mod.ANGULAR_MEASURES])
+    assert set(comp.loc[comp["mode"] == "pitch", "accel_column"]) == {"seat_rms_ms2", "seat_iso_equivalent_ms2",
+                                                                      "seat_total_value_ms2"}
+    # the comparison's rows under the chosen measure are the summary's numbers
+    row = comp[(comp["mode"] == "roll") & (comp["angular_measure"] == "iso_equivalent")].iloc[0]
+    assert row["pooled_slope"] == iso["summary"]["modes"]["roll"]["pooled_slope"]["estimate"]
+    assert iso["summary"]["angular_measure"] == "iso_equivalent"
+
+
+def test_seat_measures_in_trial_metrics_and_ratings(computed):
+    """The rows the measures come from: r times the seat's We rotation, and the root-sum-of-squares
+    total (ISO 2631-1 8.2.2 and 6.5), joined to each rating."""
+    _raw, out, _ = computed
+    m = pd.read_parquet(out / "trial_metrics.parquet").set_index(["trial_id", "channel", "weighting"])
+    ratings = pd.read_parquet(out / "ratings.parquet")
+    for r in ratings.itertuples():
+        wk = m.at[(r.trial_id, "seat_z", "Wk"), "weighted_rms"]
+        pitch = 0.40 * m.at[(r.trial_id, "seat_pitch", "We"), "weighted_rms"]
+        roll = 0.63 * m.at[(r.trial_id, "seat_roll", "We"), "weighted_rms"]
+        assert m.at[(r.trial_id, "seat_pitch_equivalent", "We"), "weighted_rms"] == pytest.approx(pitch, rel=1e-12)
+        assert r.seat_total_value_ms2 == pytest.approx(math.sqrt(wk ** 2 + pitch ** 2 + roll ** 2), rel=1e-12)
+        expected = {"pitch": pitch, "roll": roll}.get(r.mode, np.nan)
+        assert r.seat_iso_equivalent_ms2 == pytest.approx(expected, rel=1e-12, nan_ok=True)
 
 
 def test_missing_ratings_table_is_an_input_error(tmp_path):
