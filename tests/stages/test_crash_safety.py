@@ -250,7 +250,9 @@ def table_differences(ref_root: Path, got_root: Path) -> list[str]:
         else:
             with pa.memory_map(str(ref)) as s1, pa.memory_map(str(got)) as s2:
                 a, b = pa.ipc.open_file(s1).read_all(), pa.ipc.open_file(s2).read_all()
-        if not a.equals(b, check_metadata=False):
+        # NaN where the reference has NaN is the same content (Arrow's equals says NaN != NaN; the seat's
+        # total-value rows carry NaN in the metrics the standard gives no total of)
+        if not (a.schema.equals(b.schema, check_metadata=False) and a.to_pandas().equals(b.to_pandas())):
             diffs.append(f"{rel}: content differs ({a.num_rows} vs {b.num_rows} rows)")
         ma, mb = dict(a.schema.metadata or {}), dict(b.schema.metadata or {})
         pa_, pb_ = _provenance(ma), _provenance(mb)
