@@ -82,10 +82,12 @@ def measure_ratings(ratings: pd.DataFrame, measure: str) -> pd.DataFrame:
     return out
 
 
-def _analyses(rx: pd.DataFrame, st, jobs) -> dict:
-    """The analyses on log acceleration of measure-ready ratings ``rx``: dci, mixed models, power law, contours."""
+def _analyses(rx: pd.DataFrame, st, jobs, ml_refits: bool = True) -> dict:
+    """The analyses on log acceleration of measure-ready ratings ``rx``: dci, mixed models, power law, contours
+    (``ml_refits=False``: the mixed models' REML fits only, which is all the comparison reads)."""
     dci = dci_by_frequency(rx, st.dci_accelerations_ms2, accel=X)
-    mixed = mixed_models(rx, covariates=st.covariates, min_participants=st.min_participants, jobs=jobs, accel=X)
+    mixed = mixed_models(rx, covariates=st.covariates, min_participants=st.min_participants, jobs=jobs, accel=X,
+                         ml_refits=ml_refits)
     power = power_law(rx, accel=X)
     cont = contours(mixed["fixed"], mixed["fits"], rx, levels=st.contour_ratings,
                     reference_hz=st.contour_reference_hz, accel=X)
@@ -171,7 +173,8 @@ def compute(ratings: pd.DataFrame, rejected: pd.DataFrame | None, config: StudyC
         if other == measure or not len(angular):
             continue
         ro = measure_ratings(angular, other)
-        compared += comparison_rows(other, _analyses(ro, st, jobs), ro, st, sorted(angular["mode"].unique()))
+        compared += comparison_rows(other, _analyses(ro, st, jobs, ml_refits=False), ro, st,
+                                    sorted(angular["mode"].unique()))
     tables = {"discomfort_curves": curves, "dci_by_frequency": a["dci"], "mixed_effects_fixed": mixed["fixed"],
               "mixed_effects_variance": mixed["variance"], "mixed_effects_fits": mixed["fits"],
               "power_law": a["power"], "contours": a["contours"],

@@ -564,8 +564,9 @@ def without_flat_frequencies(data: pd.DataFrame, freqs: list[float], notes: list
 
 def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float, centre: float,
               covariates: list[str], notes: list[str], min_participants: int = 3,
-              optimisers=OPTIMISERS) -> dict:
-    """Fit one model (per-frequency or pooled) on prepared rows; returns {"fixed", "variance", "fits"} row lists."""
+              optimisers=OPTIMISERS, ml_refits: bool = True) -> dict:
+    """Fit one model (per-frequency or pooled) on prepared rows; returns {"fixed", "variance", "fits"} row lists.
+    ``ml_refits=False``: the REML fit only (no LRT, ML log-likelihood or AIC; said in ``reason``)."""
     base = {"mode": mode, "scope": scope, "frequency_hz": frequency_hz}
     n_groups = int(data["participant"].nunique()) if len(data) else 0
     freqs = sorted(data["frequency_hz"].unique()) if len(data) else []
@@ -599,14 +600,15 @@ def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float,
 
     try:
         return _fit(data, out, fit_row, base, scope=scope, freqs=freqs, n_groups=n_groups, covariates=covariates,
-                    notes=notes, optimisers=optimisers)
+                    notes=notes, optimisers=optimisers, ml_refits=ml_refits)
     except Exception as err:  # a design statsmodels or patsy cannot build: said so, never raised
         fit_row.update(status="failed", reason="; ".join([f"{type(err).__name__}: {err}", *notes]))
         out["fixed"], out["variance"] = [], []
         return out
 
 
-def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes, optimisers) -> dict:
+def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes, optimisers,
+         ml_refits: bool = True) -> dict:
     pooled = scope == "pooled"
     many = pooled and len(freqs) > 1
     rhs = "C(frequency, Sum) * " + SLOPE if many else SLOPE
@@ -662,9 +664,13 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
     re_names = ["Group", SLOPE] if re_formula != "1" else ["Group"]
 
     # ML refits: LRT of the random slope, AIC of the reported structure, covariates' LRT.
-    ml_full = fit_mixedlm(model("~" + SLOPE), False, optimisers)
-    ml_red = fit_mixedlm(model("1"), False, optimisers)
-    for tag, f in (("ML intercept+slope", ml_full), ("ML intercept", ml_red)):
+    if not ml_refits:  # the REML estimates only (e.g. the angular-measure comparison): said in the reason
+        notes.append("ML refits not done: no LRT or AIC")
+        ml_full = ml_red = Fit(None, False, "", error="not done")
+    else:
+        ml_full = fit_mixedlm(model("~" + SLOPE), False, optimisers)
+        ml_red = fit_mixedlm(model("1"), False, optimisers)
+    for tag, f in (("ML intercept+slope", ml_full), ("ML intercept", ml_red)) if ml_refits else ():
         warn_all += [f"{tag} {w}" for w in f.warnings]
         if f.result is None or not f.converged:
             warn_all.append(f"{tag} refit {'failed' if f.result is None else 'not converged'}")
@@ -740,14 +746,15 @@ def frame(rows, columns, dtypes=None) -> pd.DataFrame:
 
 def _fit_task(task: tuple) -> dict:
     """Worker: prepare and fit one model (module level, so that a process pool can run it)."""
-    mode, scope, f, rows, covariates, min_participants, optimisers, accel = task
+    mode, scope, f, rows, covariates, min_participants, optimisers, accel, ml_refits = task
     data, centre, cov_cols, notes = prepare(rows, covariates, accel)
     return fit_model(data, mode=mode, scope=scope, frequency_hz=f, centre=centre, covariates=cov_cols, notes=notes,
-                     min_participants=min_participants, optimisers=optimisers)
+                     min_participants=min_participants, optimisers=optimisers, ml_refits=ml_refits)
 
 
 def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3, per_frequency: bool = True,
-                 pooled: bool = True, optimisers=OPTIMISERS, accel: str = ACCEL, jobs: int = 1) -> dict[str, pd.DataFrame]:
+                 pooled: bool = True, optimisers=OPTIMISERS, accel: str = ACCEL, jobs: int = 1,
+                 ml_refits: bool = True) -> dict[str, pd.DataFrame]:
     """Every per-frequency and pooled model of every mode in ``ratings``.
 
     Returns ``{"fixed": ..., "variance": ..., "fits": ...}`` (the tables
@@ -757,6 +764,7 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
     in ``ratings`` gets a fits row, also one whose every rating is missing.
     ``jobs`` > 1 fits the models in that many processes
     (:func:`pipeline.parallel.map_items`); the tables are the same.
+    ``ml_refits=False``: REML fits only, about half the time (no LRT, ML log-likelihood or AIC).
     """
     covariates = list(covariates)
     unknown = [c for c in covariates if c not in COVARIATES]
@@ -764,7 +772,8 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
         raise ValueError(f"unknown covariate(s) {unknown}; valid: {', '.join(COVARIATES)}")
     keep = [c for c in ("participant", "mode", "frequency_hz", "level", "rating", accel, *COVARIATES)
             if c in ratings.columns]
-    tasks = model_tasks(ratings, keep, per_frequency, pooled, (covariates, min_participants, optimisers, accel))
+    tasks = model_tasks(ratings, keep, per_frequency, pooled,
+                        (covariates, min_participants, optimisers, accel, ml_refits))
     if len(ratings) < SERIAL_BELOW:
         jobs = 1  # starting worker processes (each imports statsmodels, ~1 s) costs more than these fits
     rows = fit_all(_fit_task, tasks, ("fixed", "variance", "fits"), jobs=jobs, desc="mixed models")

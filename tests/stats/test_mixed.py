@@ -246,3 +246,14 @@ def test_covariates_enter_centred_and_get_their_lrt(sim):
     assert icpt["ci_low"] < 3.0 + mean_shift < icpt["ci_high"]
     with pytest.raises(ValueError, match="unknown covariate"):
         mixed_models(d, covariates=["shoe_size"])
+
+
+def test_reml_only_fits_have_the_same_estimates_and_say_what_is_missing(sim):
+    d = sim(3, participants=10)
+    full, reml = mixed_models(d), mixed_models(d, ml_refits=False)
+    pd.testing.assert_frame_equal(full["fixed"], reml["fixed"])
+    pd.testing.assert_frame_equal(full["variance"], reml["variance"])
+    ok = reml["fits"]["status"] == "ok"
+    assert ok.any() and reml["fits"].loc[ok, ["lrt_stat", "aic", "ml_log_likelihood"]].isna().all().all()
+    assert reml["fits"].loc[ok, "reason"].str.contains("ML refits not done").all()
+    assert full["fits"].loc[ok, "aic"].notna().all()
