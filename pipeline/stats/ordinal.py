@@ -111,7 +111,8 @@ from threadpoolctl import threadpool_limits
 from pipeline.io.ratings import RATING_VALUES
 from pipeline.stats.curves import ACCEL
 from pipeline.stats.mixed import (BOUNDARY_REL_TOL, MIN_LEVELS, SLOPE, design_problem, fit_all, frame,
-                                  lrt_mixture_p, model_tasks, prepare, without_flat_frequencies)
+                                  SERIAL_BELOW, lrt_mixture_p, model_tasks, prepare,
+                                  without_flat_frequencies)
 
 SCALE = RATING_VALUES  # the rating scale: 0.5, 1, 1.5, ..., 5.5 (the rating-sheet contract)
 LRT_ALPHA = 0.05
@@ -923,6 +924,8 @@ def ordinal_models(ratings: pd.DataFrame, *, min_participants: int = 3, n_quad: 
     """
     keep = [c for c in ("participant", "mode", "frequency_hz", "level", "rating", accel) if c in ratings.columns]
     tasks = model_tasks(ratings, keep, per_frequency, pooled, (min_participants, n_quad, accel))
+    if len(ratings) < SERIAL_BELOW:
+        jobs = 1  # as for the linear models: worker start-up costs more than these fits
     rows = fit_all(_fit_task, tasks, ("fixed", "thresholds", "fits"), jobs=jobs, desc="ordinal models")
     fixed, thresholds, fits = rows["fixed"], rows["thresholds"], rows["fits"]
     return {

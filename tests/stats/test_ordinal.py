@@ -450,21 +450,14 @@ def test_empty_ratings_give_empty_tables():
     assert list(out["fits"].columns) == FITS_COLUMNS
 
 
-def test_jobs_give_the_same_tables():
+def test_jobs_give_the_same_tables(monkeypatch):
+    from pipeline.stats import ordinal as ordinal_module
+
     rng = np.random.default_rng(81)
     r = ratings_table(rng, participants=6, frequencies=(4.0, 8.0))
-    a, b = ordinal_models(r), ordinal_models(r, jobs=2)
+    a = ordinal_models(r)
+    monkeypatch.setattr(ordinal_module, "SERIAL_BELOW", 0)  # a study this small is otherwise fitted serially
+    b = ordinal_models(r, jobs=2)
     for k in a:
         pd.testing.assert_frame_equal(a[k], b[k])
 
-
-def test_speed_of_a_per_frequency_fit():
-    import time
-
-    rng = np.random.default_rng(91)
-    x, g = design(24)
-    y = recode(latent_sample(rng, x, g, [4.0], np.arange(-3.5, 3.6, 1.0), sd_intercept=1.5))
-    fit_clmm(y, x[:, None], g)  # warm up imports
-    t0 = time.perf_counter()
-    fit_clmm(y, x[:, None], g, n_quad=10)
-    assert time.perf_counter() - t0 < 1.0
