@@ -65,12 +65,3 @@ def test_cli_registers_simulate_study_and_refuses_existing_exports(tmp_path, cap
     bad = parser.parse_args(["simulate-study", "--raw", str(tmp_path / "new"), "--participants", "25"])
     with pytest.raises(InputError):
         bad.func(bad)
-
-
-def test_report_figures(small_study, tmp_path):
-    from pipeline.report.simulation import plot_p20_vs_thesis, plot_transmissibility_vs_model
-
-    a = plot_p20_vs_thesis(small_study["out"] / "ratings.parquet", tmp_path / "p20.png")
-    b = plot_transmissibility_vs_model(small_study["out"] / "transmissibility.parquet", tmp_path / "tr.png")
-    for png in (a, b):
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000

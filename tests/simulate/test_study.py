@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shutil
 
 import numpy as np
@@ -197,23 +198,67 @@ def test_p20_resembles_table_5_1(small_study):
     assert mad < 0.75, mad
 
 
-def test_manifest_present_and_not_read_by_the_etl(small_study, tmp_path):
+def test_manifest_present_and_the_etl_tables_do_not_depend_on_it(small_study, tmp_path):
     raw = tmp_path / "raw"
     shutil.copytree(small_study["raw"], raw)
     m = json.loads((raw / "simulation_truth.json").read_text())
     assert "SIMULATED" in m["statement"] and m["seed"] == SMALL["seed"] and m["persons"]["P20"]["k"] > 0
     (raw / "simulation_truth.json").unlink()
     out = tmp_path / "out"
-    assert main(["all", "--raw", str(raw), "--out", str(out), "--jobs", "1", "--strict",
-                 "--reports", str(tmp_path / "rep")]) == 0
-    # the discrepancy workflow's answer does not come from the manifest either
-    got = json.loads((tmp_path / "rep" / "discrepancy" / "effects.json").read_text())
-    ref = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
-    assert got["verdict"] == ref["verdict"] and got["final_gap"] == ref["final_gap"]
+    # the stages that read the raw folder; that no stage opens the manifest at all is checked file by
+    # file in test_no_stage_opens_the_simulation_manifest
+    for stage in ("extract", "metrics", "transmissibility", "ratings"):
+        jobs = [] if stage == "ratings" else ["--jobs", "2"]
+        assert main([stage, "--raw", str(raw), "--out", str(out), "--strict", *jobs]) == 0, stage
     for table in ("ratings.parquet", "trial_metrics.parquet", "transmissibility.parquet"):
         a = pd.read_parquet(small_study["out"] / table).drop(columns=["source_file"], errors="ignore")
         b = pd.read_parquet(out / table).drop(columns=["source_file"], errors="ignore")
         pd.testing.assert_frame_equal(a.reset_index(drop=True), b.reset_index(drop=True))
+
+
+# A fresh interpreter with an audit hook recording every file opened, then every stage in this process.
+_AUDITED_ALL = r'''
+import json, os, sys
+
+opened = []
+sys.addaudithook(lambda event, args: opened.append(os.fsdecode(args[0]))
+                 if event == "open" and args and isinstance(args[0], (str, bytes, os.PathLike)) else None)
+from pipeline.__main__ import main
+
+rc = main(["all", "--raw", sys.argv[1], "--out", sys.argv[2], "--reports", sys.argv[3], "--jobs", "1"])
+with open(sys.argv[4], "w") as fh:
+    json.dump({"rc": rc, "opened": sorted(set(opened))}, fh)
+'''
+
+
+def test_no_stage_opens_the_simulation_manifest(toy_raw, tmp_path):
+    """Every stage of `all` (discrepancy and report included) runs with the manifest beside the exports and
+    never opens it: the analysis cannot learn the truth from it."""
+    import subprocess
+    import sys
+
+    assert (toy_raw / "simulation_truth.json").is_file()
+    log = tmp_path / "opened.json"
+    env = dict(os.environ, MPLBACKEND="Agg", OPENBLAS_NUM_THREADS="1")
+    run = subprocess.run([sys.executable, "-c", _AUDITED_ALL, str(toy_raw), str(tmp_path / "out"),
+                          str(tmp_path / "rep"), str(log)], env=env, capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr[-3000:]
+    got = json.loads(log.read_text())
+    assert got["rc"] == 0, run.stdout[-3000:]
+    assert any(p.endswith(".xml") for p in got["opened"])            # the hook saw the exports being read
+    assert "discrepancy:" in run.stdout and (tmp_path / "rep" / "index.html").is_file()
+    assert not [p for p in got["opened"] if p.endswith("simulation_truth.json")]
+
+
+def test_report_figures(small_study, tmp_path):
+    """The SIMULATED P20 beside Table 5.1 and the characterisation against the model (kept in this file: the
+    small study is built once per test worker, and a second file using it would build it a second time)."""
+    from pipeline.report.simulation import plot_p20_vs_thesis, plot_transmissibility_vs_model
+
+    a = plot_p20_vs_thesis(small_study["out"] / "ratings.parquet", tmp_path / "p20.png")
+    b = plot_transmissibility_vs_model(small_study["out"] / "transmissibility.parquet", tmp_path / "tr.png")
+    for png in (a, b):
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 20_000
 
 
 def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small_study):
