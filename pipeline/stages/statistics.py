@@ -65,6 +65,11 @@ X = "analysis_accel_ms2"  # the acceleration every analysis on log acceleration 
 ANGULAR_MODES = ("pitch", "roll")
 
 
+def accel_column(mode: str, measure: str) -> str:
+    """The ratings.parquet column :data:`X` is read from in ``mode`` under ``measure`` (see :func:`measure_ratings`)."""
+    return ANGULAR_MEASURES[measure] if mode in ANGULAR_MODES else ACCEL
+
+
 def measure_ratings(ratings: pd.DataFrame, measure: str) -> pd.DataFrame:
     """``ratings`` with the column :data:`X` (m/s^2): ``seat_rms_ms2`` for heave (and any mode that is not
     a rotation), the ``[statistics] angular_measure`` column for pitch and roll (``config.ANGULAR_MEASURES``:
@@ -118,7 +123,7 @@ def comparison_rows(measure: str, a: dict, rx: pd.DataFrame, st, modes) -> list[
         used = usable(rx[rx["mode"] == mode], X) if len(rx) else rx
         rows.append({
             "angular_measure": measure, "mode": mode,
-            "accel_column": ANGULAR_MEASURES[measure] if mode in ANGULAR_MODES else ACCEL,
+            "accel_column": accel_column(mode, measure),
             "n_ratings_used": int(len(used)), "most_sensitive_hz": ms["frequency_hz"],
             "most_sensitive_mean_rating": ms["mean_rating"], "sensitive_accel_ms2": st.sensitive_accel_ms2,
             "contour_most_sensitive_hz": mc["frequency_hz"], "contour_accel_ms2": mc["seat_rms_ms2"],
@@ -145,7 +150,8 @@ def ordinal_pooled_slope(ordinal: dict, mode: str) -> dict:
 
 
 def compute(ratings: pd.DataFrame, rejected: pd.DataFrame | None, config: StudyConfig, jobs: int | None = 1) -> dict:
-    """Every table (DataFrames keyed as :data:`TABLES`) and the summary dict ``"summary"``; no I/O.
+    """Every table (DataFrames keyed as :data:`TABLES`), the summary dict ``"summary"`` and the ``"reported"``
+    rows of :func:`unusable_rows`; no I/O.
 
     The analyses on log acceleration read pitch and roll against ``[statistics] angular_measure``
     (:func:`measure_ratings`); ``measure_comparison`` repeats them for pitch and roll under every
@@ -184,20 +190,19 @@ def compute(ratings: pd.DataFrame, rejected: pd.DataFrame | None, config: StudyC
     for name, table in tables.items():
         if "angular_measure" not in table.columns:
             tables[name] = table.assign(angular_measure=measure)
-    return {**tables, "summary": summ}
+    return {**tables, "summary": summ, "reported": unusable_rows(rx, measure)}
 
 
-def unusable_rows(ratings: pd.DataFrame, measure: str = "seat_z") -> list[dict]:
-    """``reported`` rows for recorded ratings whose run has no positive seat acceleration under ``measure``."""
-    if not len(ratings):
+def unusable_rows(rx: pd.DataFrame, measure: str) -> list[dict]:
+    """``reported`` rows for recorded ratings whose run has no positive seat acceleration under ``measure``
+    (``rx``: ratings prepared by :func:`measure_ratings` for that measure)."""
+    if not len(rx):
         return []
-    rx = measure_ratings(ratings, measure)
     a = pd.to_numeric(rx[X], errors="coerce")
     bad = rx[pd.to_numeric(rx["rating"], errors="coerce").notna() & ~(np.isfinite(a) & (a > 0))]
-    column = lambda r: ANGULAR_MEASURES[measure] if r["mode"] in ANGULAR_MODES else ACCEL  # noqa: E731
     return [{"source": str(r.get("source_file", "")), "location": f"row {r['source_row']}" if "source_row" in r else "",
              "stage": STAGE, "severity": "reported",
-             "reason": f"rating of {r['trial_id']} has no usable seat acceleration ({column(r)} = {r[X]}): "
+             "reason": f"rating of {r['trial_id']} has no usable seat acceleration ({accel_column(r['mode'], measure)} = {r[X]}): "
                        "counted in the rating statistics, left out of the models, interpolation and power law"}
             for _, r in bad.iterrows()]
 
@@ -237,7 +242,7 @@ def run(out_dir: Path, config: StudyConfig, *, force: bool = False, jobs: int | 
         return {"skipped": True}
 
     res = compute(ratings, rejected, config, jobs=jobs)
-    reported = unusable_rows(ratings, config.statistics.angular_measure)
+    reported = res["reported"]
     update_rejected(out_dir, STAGE, reported)  # first: the tables' cache keys make the stage current
     for t in TABLES:
         write_table(res[t], out_dir / f"{t}.parquet", provenance(STAGE, t, sources, params))
