@@ -27,9 +27,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from pipeline.discrepancy import effects as E  # noqa: E402
-from pipeline.discrepancy.report import confusion_text, run_suite, verdict_text  # noqa: E402
+from pipeline.discrepancy import candidates as C  # noqa: E402
+from pipeline.discrepancy.report import verdict_text  # noqa: E402
 from pipeline.discrepancy.select import Settings, run  # noqa: E402
+from tests.discrepancy import synthetic as S  # noqa: E402
+from tests.discrepancy.suite import confusion_text, run_suite  # noqa: E402
 
 PATHS = {
     "heave": ("floor/pad", "seat/pad", "seat/floor"),
@@ -48,13 +50,13 @@ def main(argv=None) -> int:
     ap.add_argument("--nulls", type=int, default=6, help="suite: null cases")
     ap.add_argument("--negatives", type=int, default=2, help="suite: negative controls")
     a = ap.parse_args(argv)
-    ctx = E.Context("ballast:51")
+    ctx = C.Context("ballast:51")
     freqs = np.round(np.arange(0.25, 20.001, 0.25), 3)
-    sk = E.design(freqs, (80.0,), PATHS)
-    hidden = [(E.get_effect("powertrain_mode", ctx), (150.0, 12.2, 0.12, 1.05)),
-              (E.get_effect("seat_cushion_mode", ctx), (14.0, 0.9, 1.0, 0.6, 0.9)),
-              (E.get_effect("tyre_damping", ctx), (500.0,))]
-    tab = E.synthesise(ctx, hidden, sk, sigma=0.03, seed=7)
+    sk = S.design(freqs, (80.0,), PATHS)
+    hidden = [(C.get_effect("powertrain_mode", ctx), (150.0, 12.2, 0.12, 1.05)),
+              (C.get_effect("seat_cushion_mode", ctx), (14.0, 0.9, 1.0, 0.6, 0.9)),
+              (C.get_effect("tyre_damping", ctx), (500.0,))]
+    tab = S.synthesise(ctx, hidden, sk, sigma=0.03, seed=7)
     print(f"bench_discrepancy: {len(tab)} points ({len(PATHS)} modes x {freqs.size} frequencies x paths), "
           f"hidden: {', '.join(e.name for e, _ in hidden)}; cores busy: load {os.getloadavg()[0]:.1f} "
           f"on {os.cpu_count()} cores")
@@ -76,7 +78,7 @@ def main(argv=None) -> int:
         print(verdict_text(res))
         print(f"full run on the study: {time.perf_counter() - t0:.1f} s (bootstrap {a.bootstrap} replicates)")
     if a.suite:
-        cases = E.hidden_effect_cases(n_per_effect=a.per_effect, n_null=a.nulls, n_negative=a.negatives, seed=11)
+        cases = S.hidden_effect_cases(n_per_effect=a.per_effect, n_null=a.nulls, n_negative=a.negatives, seed=11)
         t0 = time.perf_counter()
         results = run_suite(cases, jobs=a.jobs, n_bootstrap=5)
         print(confusion_text(results))

@@ -5,16 +5,19 @@
 - :mod:`.fingerprints`: residual above noise per (path, band) and what it
   looks like (missing / shifted resonance, level, amplitude dependence,
   seat-only or body paths).
-- :mod:`.effects`: the candidate effects (augmentations of the integrated
-  10-DOF model), the fast frequency-domain evaluator, synthetic and
-  time-domain (true Coulomb friction) "measured" tables for validation.
-- :mod:`.select`: fitting, the decision rule, the greedy iteration.
+- :mod:`.candidates`: the candidate effects (augmentations of the integrated
+  10-DOF model) and the baseline's uncertain parameters.
+- :mod:`.evaluate`: the augmented model's transmissibility at the measured
+  points (one batched frequency-domain solve; friction by harmonic balance).
+- :mod:`.select`: fitting, the decision rule, the iteration.
 - :mod:`.report`, :mod:`.cli`: effects.json, tables, figures, verdict;
   ``python -m pipeline discrepancy``.
+
+Test data (template-made tables, the independent reference car, the
+hidden-effect suite) live with the tests (``tests/discrepancy/``), not here.
 """
 
-from .effects import Context, candidate_library, design, synthesise, time_domain_friction, add_noise
+from .candidates import Context, candidate_library
 from .select import Settings, run
 
-__all__ = ["Context", "candidate_library", "design", "synthesise", "time_domain_friction", "add_noise",
-           "Settings", "run"]
+__all__ = ["Context", "candidate_library", "Settings", "run"]

@@ -2,7 +2,7 @@
 
 0. **Calibration**: the baseline's uncertain parameters (tyre stiffness and its
    front/rear balance, strut damping and its balance, the seat's stiffness and
-   damping: :func:`.effects.calibration_effect`) are fitted first and stay free
+   damping: :func:`.candidates.calibration_effect`) are fitted first and stay free
    in every later fit, so each candidate is judged against the best the
    baseline can do.  At the end each of them is tested (held at nominal,
    everything else refitted: a likelihood-ratio test at ``ALPHA_EFFECT / n``,
@@ -56,8 +56,8 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .effects import (CALIBRATION, Context, Effect, calibration_effect, candidate_library, make_groups, predict,
-                      realise, reset_friction_starts)
+from .candidates import CALIBRATION, Context, Effect, calibration_effect, candidate_library
+from .evaluate import FrictionStarts, make_groups, predict, realise
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
@@ -95,16 +95,17 @@ class Problem:
         self.d = data if normalised else normalise(data)
         base = realise(self.ctx, [])
         self.groups = make_groups(self.d, base.asm.outputs)
+        self.friction_starts = FrictionStarts()   # the friction solver's warm starts: this problem's only
         self.lnm = np.log(self.d["magnitude"].to_numpy())
         self.N = len(self.d)
-        self.H_base = predict(base, self.groups, self.N)
+        self.H_base = predict(base, self.groups, self.N, self.friction_starts)
         if not np.all(np.isfinite(self.H_base)):
             raise ValueError("baseline model undefined at some measured points")
         self.noise = noise or estimate_noise(self.d, residual(self.d, self.H_base))
         self.sigma = self.noise.sigma
 
     def H(self, steps) -> np.ndarray:
-        return predict(realise(self.ctx, steps), self.groups, self.N)
+        return predict(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
 
     def r(self, steps, lnm=None) -> np.ndarray:
         return (self.lnm if lnm is None else lnm) - np.log(np.abs(self.H(steps)))
@@ -159,7 +160,7 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
         return out
 
     def fun(z):
-        H = predict(realise(prob.ctx, list(_fixed) + unpack(z)), prob.groups, prob.N)
+        H = prob.H(list(_fixed) + unpack(z))
         rr = (lnm_ - np.log(np.abs(H))) / prob.sigma
         return rr[sel]
 
@@ -331,7 +332,6 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     settings = settings or Settings()
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
-    reset_friction_starts()   # the friction solver's warm starts: this run's history only (reproducible)
     prob = Problem(data, occupant, normalised=normalised, noise=noise)
     lib = candidate_library(prob.ctx)
     if settings.candidates is not None:

@@ -292,6 +292,13 @@ class Assembled:
         """Boolean mask of massless-junction DOFs (zero row of M)."""
         return np.diag(self.M) == 0.0
 
+    def point_gradient(self, point: Point) -> tuple[np.ndarray, np.ndarray]:
+        """(g over the DOFs, h over the inputs): the point's vertical displacement is ``g . x + h . u``
+        (a body point: z - (x - x_b) theta + (y - y_b) phi; an input point: that input)."""
+        bodies = {b.name: b for b in self.spec.bodies}
+        index = {d: i for i, d in enumerate(self.dofs)}
+        return _gradients(point, bodies, index, self.inputs, self.n, repr(point))
+
 
 def _gradients(point: Point, bodies: dict[str, Body], index: dict[str, int],
                inputs: tuple[str, ...], n: int, what: str) -> tuple[np.ndarray, np.ndarray]:

@@ -113,11 +113,24 @@ def input_vector(asm: Assembled, input_pattern: str | Mapping[str, complex]) -> 
 
 # --------------------------------------------------------------------------- frequency domain
 
+def dynamic_stiffness(asm: Assembled, f_hz: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(A, s): the dynamic stiffness ``A(f) = K + s C + s^2 M`` (F, n, n) at ``s = i 2 pi f`` (F,).
+
+    The one batched core of every frequency-domain solve (this module, the discrepancy evaluator).
+    """
+    s = 2j * np.pi * np.asarray(f_hz, dtype=float)
+    return asm.K[None] + s[:, None, None] * asm.C[None] + (s * s)[:, None, None] * asm.M[None], s
+
+
+def input_forces(asm: Assembled, s: np.ndarray, U: np.ndarray) -> np.ndarray:
+    """Generalised force phasors ``(B_k + s B_c) u`` (F, n) of input patterns ``U`` (m,) or (F, m), m."""
+    U = np.asarray(U)
+    return U @ asm.B_k.T + s[:, None] * (U @ asm.B_c.T)
+
+
 def _solve(asm: Assembled, f: np.ndarray, u: np.ndarray):
-    s = 2j * np.pi * f
-    A = asm.K[None] + s[:, None, None] * asm.C[None] + (s * s)[:, None, None] * asm.M[None]
-    rhs = (asm.B_k @ u)[None] + s[:, None] * (asm.B_c @ u)[None]
-    X = np.linalg.solve(A, rhs[..., None])[..., 0]
+    A, s = dynamic_stiffness(asm, f)
+    X = np.linalg.solve(A, input_forces(asm, s, u)[..., None])[..., 0]
     return s, X, u
 
 

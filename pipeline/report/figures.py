@@ -34,7 +34,8 @@ WATERMARK = "SIMULATED DATA"
 DPI = 100
 
 
-def _plt():
+def pyplot():
+    """matplotlib.pyplot on the non-interactive Agg backend (figures are written to files, never shown)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -79,7 +80,7 @@ def save(fig, out_png, dpi: int = DPI) -> Path:
     out_png.parent.mkdir(parents=True, exist_ok=True)
     buf = io.BytesIO()
     fig.savefig(buf, dpi=dpi, format="png")
-    _plt().close(fig)
+    pyplot().close(fig)
     atomic_write_bytes(out_png, buf.getvalue())
     out_png.chmod(0o644)  # a temporary file's 0600 would keep a browser run as another user out
     return out_png
@@ -101,7 +102,7 @@ def choose_frequencies(frequencies: Sequence[float], target_hz: float = 5.0) -> 
 def plot_ratings_vs_seat(ratings: pd.DataFrame, curves: pd.DataFrame, mode: str, frequencies: Sequence[float],
                          out_png, *, simulated: bool = False) -> Path:
     """Ratings against seat RMS (log x) for every participant, with the mean and mean +-2 SD, per frequency."""
-    plt = _plt()
+    plt = pyplot()
     freqs = list(frequencies) or [np.nan]
     fig, axes = plt.subplots(1, len(freqs), figsize=(4.3 * len(freqs), 4.0), sharey=True, squeeze=False)
     r = ratings[ratings["mode"] == mode]
@@ -137,7 +138,7 @@ def plot_ratings_vs_seat(ratings: pd.DataFrame, curves: pd.DataFrame, mode: str,
 
 def plot_mean_curves(curves: pd.DataFrame, mode: str, out_png, *, simulated: bool = False) -> Path:
     """Mean rating against mean seat RMS, one line per frequency, one panel per frequency group."""
-    plt = _plt()
+    plt = pyplot()
     c = curves[curves["mode"] == mode]
     groups = [g for g in ("1-5 Hz", "6-10 Hz", "11-15 Hz")]
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.0), sharey=True)
@@ -165,7 +166,7 @@ def plot_mean_curves(curves: pd.DataFrame, mode: str, out_png, *, simulated: boo
 
 def plot_dci_by_frequency(dci: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Mean rating at fixed seat RMS accelerations against frequency, one panel per mode."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.0), sharey=True)
     cmap = plt.get_cmap("plasma")
     accels = sorted(dci["seat_rms_ms2"].unique()) if len(dci) else []
@@ -190,7 +191,7 @@ def plot_dci_by_frequency(dci: pd.DataFrame, out_png, *, simulated: bool = False
 
 def plot_fixed_effects(fixed: pd.DataFrame, out_png, *, term: str = "log10_accel", simulated: bool = False) -> Path:
     """Per-frequency slope on centred log10 seat acceleration with its 95 % CI; the pooled slope as a band."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.0), sharey=True)
     for ax, mode in zip(axes, MODES):
         fm = fixed[(fixed["mode"] == mode) & (fixed["term"] == term)]
@@ -232,7 +233,7 @@ def plot_ordinal_probabilities(fixed: pd.DataFrame, thresholds: pd.DataFrame, fi
                                simulated: bool = False) -> Path:
     """Per mode, the pooled cumulative-logit mixed model's probability of each rating category against seat
     acceleration for a typical person (random intercept 0, frequency shifts at their mean, 0)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.2), sharey=True)
     cmap = plt.get_cmap("viridis")
     for ax, mode in zip(axes, MODES):
@@ -261,7 +262,7 @@ def plot_ordinal_probabilities(fixed: pd.DataFrame, thresholds: pd.DataFrame, fi
 
 def plot_variance_components(variance: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Per-frequency variance components (random intercept, slope, residual) against frequency."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.0), sharey=True)
     markers = "osD^v<>"
     colours = ["tab:blue", "tab:green", "tab:red", "tab:purple", "tab:brown", "tab:olive"]
@@ -289,7 +290,7 @@ def plot_variance_components(variance: pd.DataFrame, out_png, *, simulated: bool
 
 def plot_contours(contours: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Equal-discomfort contours (normalised) against the inverse ISO 2631-1 weighting (normalised)."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(1, 3, figsize=(13, 4.0), sharey=True)
     for ax, mode in zip(axes, MODES):
         cm = contours[contours["mode"] == mode]
@@ -320,7 +321,7 @@ def plot_contours(contours: pd.DataFrame, out_png, *, simulated: bool = False) -
 
 def plot_predicted_dci(predicted: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Predicted seat RMS (top) and DCI (bottom) per mode beside thesis Tables 7.2-7.4; extrapolations hollow."""
-    plt = _plt()
+    plt = pyplot()
     fig, axes = plt.subplots(2, 3, figsize=(13, 7.0), sharex=True)
     for j, mode in enumerate(MODES):
         p = predicted[predicted["mode"] == mode].sort_values("frequency_hz")
@@ -387,7 +388,7 @@ def plot_transmissibility(transmissibility: pd.DataFrame, out_png, model: pd.Dat
                           kind: str = "characterisation", model_label: str = "10-DOF model (ballast 51 kg)",
                           simulated: bool = False) -> Path:
     """Measured |transmissibility| of the ``kind`` runs per mode and path, with the model's overlaid."""
-    plt = _plt()
+    plt = pyplot()
     t = transmissibility[transmissibility["kind"] == kind] if "kind" in transmissibility else transmissibility
     panels = [(m, p) for m, p in TRANSMISSIBILITY_PANELS if len(t[(t["mode"] == m) & (t["path"] == p)])
               or (model is not None and len(model[(model["mode"] == m) & (model["path"] == p)]))]

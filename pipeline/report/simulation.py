@@ -22,7 +22,7 @@ import numpy as np
 import pandas as pd
 
 from pipeline import reference
-from pipeline.report.figures import _plt, save
+from pipeline.report.figures import pyplot, save
 
 TABLE_5_1 = reference.path("thesis_table_5_1_P20.csv")  # package data (Table 5.1)
 RESONANCES = None  # None: the thesis's measured resonances, pipeline.reference.measured_resonances()
@@ -31,7 +31,7 @@ RESONANCES = None  # None: the thesis's measured resonances, pipeline.reference.
 
 def plot_p20_vs_thesis(ratings_parquet, out_png, table_csv=TABLE_5_1, participant: str = "P20") -> Path:
     """Simulated P20 ratings (ratings.parquet) next to Table 5.1, rating against seat RMS."""
-    plt = _plt()
+    plt = pyplot()
     r = pd.read_parquet(ratings_parquet)
     r = r[r["participant"] == participant]
     t = pd.read_csv(table_csv)
@@ -80,7 +80,7 @@ def plot_transmissibility_vs_model(transmissibility_parquet, out_png, occupant: 
     from pipeline.dynamics import assemble, build_model, transmissibility
     from pipeline.dynamics.paths import resolve_path
 
-    plt = _plt()
+    plt = pyplot()
     t = pd.read_parquet(transmissibility_parquet)
     t = t[t["kind"] == "characterisation"]
     asm = assemble(build_model("integrated_10dof", occupant=occupant))

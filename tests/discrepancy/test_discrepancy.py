@@ -9,30 +9,34 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from pipeline.discrepancy import effects as E
+from pipeline.discrepancy import candidates as C
+from pipeline.discrepancy import evaluate as V
 from pipeline.discrepancy import fingerprints as FP
 from pipeline.discrepancy.gap import estimate_noise, gap_table, normalise, residual
 from pipeline.discrepancy.select import Problem, Settings, run
 from pipeline.dynamics import Body, Connection, Point, assemble
+from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.response import transmissibility
+
+from . import synthetic as S
 
 FREQS = np.round(np.arange(1.0, 20.01, 0.5), 3)
 
 
 @pytest.fixture(scope="module")
 def ctx():
-    return E.Context("ballast:51")
+    return C.Context("ballast:51")
 
 
 @pytest.fixture(scope="module")
 def skeleton():
-    return E.design(FREQS, (40.0, 120.0))
+    return S.design(FREQS, (40.0, 120.0))
 
 
 # --------------------------------------------------------------------------- gap and noise
 
 def test_gap_is_zero_on_the_model_and_ln_of_a_gain(ctx, skeleton):
-    clean = E.synthesise(ctx, [], skeleton, sigma=0.0)
+    clean = S.synthesise(ctx, [], skeleton, sigma=0.0)
     d = normalise(clean)
     prob = Problem(clean, "ballast:51")
     r = residual(d, prob.H_base)
@@ -44,40 +48,40 @@ def test_gap_is_zero_on_the_model_and_ln_of_a_gain(ctx, skeleton):
 
 
 def test_paths_resolve_to_model_outputs_and_references(ctx):
-    outs = E.realise(ctx, []).asm.outputs
-    assert E.resolve_path("floor/pad", "heave", outs) == ("floor", "pad_heave")
-    assert E.resolve_path("floor/pad_pitch", "pitch", outs) == ("floor", "pad_pitch")
-    assert E.resolve_path("seat_pitch/floor_pitch", "pitch", outs) == ("floor_pitch", "floor_pitch")
-    assert E.resolve_path("floor_roll/pad", "roll", outs) == ("floor_roll", "pad_roll")
+    outs = V.realise(ctx, []).asm.outputs
+    assert resolve_path("floor/pad", "heave", outs) == ("floor", "pad_heave")
+    assert resolve_path("floor/pad_pitch", "pitch", outs) == ("floor", "pad_pitch")
+    assert resolve_path("seat_pitch/floor_pitch", "pitch", outs) == ("floor_pitch", "floor_pitch")
+    assert resolve_path("floor_roll/pad", "roll", outs) == ("floor_roll", "pad_roll")
     with pytest.raises(ValueError):
-        E.resolve_path("knee/pad", "heave", outs)
+        resolve_path("knee/pad", "heave", outs)
     # with a seat frame the cushion triangle's angles are the frame's
-    seat = E.get_effect("seat_cushion_mode", ctx)
-    framed = E.realise(ctx, [(seat, (14.0, 0.3, 1.0, 0.6, 0.9))]).asm.outputs
-    assert E.resolve_path("seat_pitch/floor_pitch", "pitch", framed) == ("seat_pitch", "floor_pitch")
-    assert E.resolve_path("seat_roll/pad_roll", "roll", framed) == ("seat_roll", "pad_roll")
+    seat = C.get_effect("seat_cushion_mode", ctx)
+    framed = V.realise(ctx, [(seat, (14.0, 0.3, 1.0, 0.6, 0.9))]).asm.outputs
+    assert resolve_path("seat_pitch/floor_pitch", "pitch", framed) == ("seat_pitch", "floor_pitch")
+    assert resolve_path("seat_roll/pad_roll", "roll", framed) == ("seat_roll", "pad_roll")
 
 
 def test_seat_frame_rotation_is_a_rotational_sdof_on_the_floor(ctx):
     """The frame's pitch (roll) over the floor's: K_r = k_m h^2 over the four mounts, I = m rho^2; the point-mass
     ballast on the frame's centre adds no moment, so theta_f / theta_b = (K_r + i w C_r) / (K_r - w^2 I + i w C_r)."""
-    seat = E.get_effect("seat_cushion_mode", ctx)
+    seat = C.get_effect("seat_cushion_mode", ctx)
     m, r, d, rho_p, rho_r = 14.0, 0.3, 2.0, 0.6, 0.9
     k_m = ctx.k5 / r
     c_m = d * ctx.c5 * k_m / ctx.k5
     f = np.linspace(1.0, 25.0, 49)
-    sk = E.design(f, (80.0,), {"pitch": ("seat_pitch/floor_pitch",), "roll": ("seat_roll/floor_roll",)})
-    got = E.synthesise(ctx, [(seat, (m, r, d, rho_p, rho_r))], sk, sigma=0.0)
+    sk = S.design(f, (80.0,), {"pitch": ("seat_pitch/floor_pitch",), "roll": ("seat_roll/floor_roll",)})
+    got = S.synthesise(ctx, [(seat, (m, r, d, rho_p, rho_r))], sk, sigma=0.0)
     w = 2 * np.pi * f
-    for mode, h, rho in (("pitch", E.SEAT_MOUNT_HALF_X, rho_p), ("roll", E.SEAT_MOUNT_HALF_Y, rho_r)):
-        K, C, I = k_m * h * h, c_m * h * h, m * rho * rho
-        want = np.abs((K + 1j * w * C) / (K - w * w * I + 1j * w * C))
+    for mode, h, rho in (("pitch", C.SEAT_MOUNT_HALF_X, rho_p), ("roll", C.SEAT_MOUNT_HALF_Y, rho_r)):
+        K, Cr, I = k_m * h * h, c_m * h * h, m * rho * rho
+        want = np.abs((K + 1j * w * Cr) / (K - w * w * I + 1j * w * Cr))
         np.testing.assert_allclose(got.loc[got["mode"] == mode, "magnitude"].to_numpy(), want, rtol=1e-9)
     assert want.max() > 1.5   # a resonance, not a flat line
 
 
 def test_model_paths_agree_with_dynamics_transmissibility(ctx, skeleton):
-    clean = E.synthesise(ctx, [], skeleton, sigma=0.0)
+    clean = S.synthesise(ctx, [], skeleton, sigma=0.0)
     asm = assemble(ctx.spec)
     for mode, path, out, ref in [("heave", "seat/floor", "seat", "floor"), ("pitch", "floor/pad_pitch", "floor", "pad_pitch"),
                                  ("roll", "floor_roll/pad_roll", "floor_roll", "pad")]:
@@ -87,7 +91,7 @@ def test_model_paths_agree_with_dynamics_transmissibility(ctx, skeleton):
 
 
 def test_noise_from_coherence_from_smoothness_and_from_repeats(ctx, skeleton):
-    noisy = E.synthesise(ctx, [], skeleton, sigma=0.04, seed=3)
+    noisy = S.synthesise(ctx, [], skeleton, sigma=0.04, seed=3)
     d = normalise(noisy)
     n = estimate_noise(d)
     assert n.method == "coherence" and n.level == pytest.approx(0.04, rel=1e-6)
@@ -95,7 +99,7 @@ def test_noise_from_coherence_from_smoothness_and_from_repeats(ctx, skeleton):
     d2 = d.drop(columns=["coherence", "n_blocks"])
     n2 = estimate_noise(d2, residual(d2, prob.H_base))
     assert n2.method == "smoothness" and n2.level == pytest.approx(0.04, rel=0.15)
-    rep = pd.concat([E.synthesise(ctx, [], skeleton, sigma=0.04, seed=s) for s in (1, 2, 3)]).drop(
+    rep = pd.concat([S.synthesise(ctx, [], skeleton, sigma=0.04, seed=s) for s in (1, 2, 3)]).drop(
         columns=["coherence", "n_blocks"])
     n3 = estimate_noise(normalise(rep))
     assert n3.method == "repeats" and n3.level == pytest.approx(0.04, rel=0.15)
@@ -105,22 +109,22 @@ def test_noise_from_coherence_from_smoothness_and_from_repeats(ctx, skeleton):
 
 def test_every_candidate_at_absent_is_the_baseline(ctx, skeleton):
     d = normalise(skeleton.assign(magnitude=1.0))
-    base = E.realise(ctx, [])
-    groups = E.make_groups(d, base.asm.outputs)
-    H0 = E.predict(base, groups, len(d))
-    lib = E.candidate_library(ctx)
+    base = V.realise(ctx, [])
+    groups = V.make_groups(d, base.asm.outputs)
+    H0 = V.predict(base, groups, len(d))
+    lib = C.candidate_library(ctx)
     names = {e.name for e in lib}
     assert {"seat_cushion_mode", "powertrain_mode", "tyre_damping", "suspension_friction",
             "top_mount_stiffness", "parameter:sprung_mass", "parameter:front_suspension_stiffness"} <= names
     # the baseline's uncertain parameters are the calibration (refitted in every fit), not candidates
-    cal = E.calibration_effect(ctx)
+    cal = C.calibration_effect(ctx)
     assert cal.params == ("tyre_stiffness", "tyre_stiffness_front_rear", "damping", "damping_front_rear",
                           "cushion_stiffness", "cushion_damping")
     assert not names & {"parameter:damping", "parameter:cushion_stiffness", "parameter:front_tyre_stiffness"}
     for e in lib + [cal]:
-        H = E.predict(E.realise(ctx, [(e, e.absent)]), groups, len(d))
+        H = V.predict(V.realise(ctx, [(e, e.absent)]), groups, len(d))
         assert np.abs(np.log(np.abs(H / H0))).max() < 1e-6, e.name
-        Hs = E.predict(E.realise(ctx, [(e, e.starts[0] if e.starts else (1.3,))]), groups, len(d))
+        Hs = V.predict(V.realise(ctx, [(e, e.starts[0] if e.starts else (1.3,))]), groups, len(d))
         assert np.abs(np.log(np.abs(Hs / H0))).max() > 1e-3, f"{e.name} changes nothing"
 
 
@@ -139,50 +143,50 @@ def test_top_mount_elimination_equals_a_massless_node_model(ctx):
         else:
             cons.append(c)
     asm = assemble(replace(spec, bodies=bodies, connections=cons))
-    tm = E.get_effect("top_mount_stiffness", ctx)
-    sk = E.design(FREQS, (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
-    got = E.synthesise(ctx, [(tm, (tau,))], sk, sigma=0.0)
+    tm = C.get_effect("top_mount_stiffness", ctx)
+    sk = S.design(FREQS, (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
+    got = S.synthesise(ctx, [(tm, (tau,))], sk, sigma=0.0)
     for (mode, path), s in got.groupby(["mode", "path"]):
-        out, ref = E.resolve_path(path, mode, asm.outputs)
+        out, ref = resolve_path(path, mode, asm.outputs)
         H = np.abs(transmissibility(asm, s["frequency_hz"].to_numpy(), mode, out, "pad" if ref.startswith("pad") else ref))
         np.testing.assert_allclose(s["magnitude"].to_numpy(), H, rtol=1e-8)
 
 
 def test_friction_equivalent_damping_is_amplitude_dependent(ctx):
-    fr = E.get_effect("suspension_friction", ctx)
-    sk = E.design(FREQS, (20.0, 200.0), {"heave": ("floor/pad",)})
-    H = E.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], sk, sigma=0.0)
-    H0 = E.synthesise(ctx, [], sk, sigma=0.0)
+    fr = C.get_effect("suspension_friction", ctx)
+    sk = S.design(FREQS, (20.0, 200.0), {"heave": ("floor/pad",)})
+    H = S.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], sk, sigma=0.0)
+    H0 = S.synthesise(ctx, [], sk, sigma=0.0)
     lo, hi = (H["input_amplitude_mm"] * H["frequency_hz"] < 10), (H["input_amplitude_mm"] * H["frequency_hz"] > 10)
     peak = lambda t, m: t.loc[m, "magnitude"].max()
     assert peak(H, lo) < peak(H, hi) < peak(H0, hi)  # more friction damping at the small amplitude
 
 
 def test_time_domain_generator_without_friction_matches_the_linear_model(ctx):
-    sk = E.design((1.5, 4.0, 10.0, 18.0), (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
-    td = E.time_domain_friction(ctx, [], sk, {}, settle_s=2.0, min_window_s=1.0)
-    lin = E.synthesise(ctx, [], sk, sigma=0.0)
+    sk = S.design((1.5, 4.0, 10.0, 18.0), (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
+    td = S.time_domain_friction(ctx, [], sk, {}, settle_s=2.0, min_window_s=1.0)
+    lin = S.synthesise(ctx, [], sk, sigma=0.0)
     assert np.abs(np.log(td["magnitude"] / lin["magnitude"])).max() < 0.01
 
 
 def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
-    seat = E.get_effect("seat_cushion_mode", ctx)
-    tab = normalise(E.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
+    seat = C.get_effect("seat_cushion_mode", ctx)
+    tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     # the frame + ballast react on the floor too, so body paths may be flagged; seat/floor must be
     assert fp["scope"] in ("seat", "both") and not fp["consistent_with_noise"]
     assert any(f.startswith("seat/floor") for f in fp["flagged"])
     seat_only = {"scope": "seat", "kinds": ["missing_resonance", "level"]}
-    assert not FP.compatible(E.get_effect("powertrain_mode", ctx), seat_only)[0]
-    assert FP.compatible(E.get_effect("seat_cushion_mode", ctx), seat_only)[0]
-    assert not FP.compatible(E.get_effect("seat_cushion_mode", ctx), {"scope": "body", "kinds": ["level"]})[0]
-    fr = E.get_effect("suspension_friction", ctx)
-    tab = normalise(E.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], skeleton, sigma=0.03, seed=1))
+    assert not FP.compatible(C.get_effect("powertrain_mode", ctx), seat_only)[0]
+    assert FP.compatible(C.get_effect("seat_cushion_mode", ctx), seat_only)[0]
+    assert not FP.compatible(C.get_effect("seat_cushion_mode", ctx), {"scope": "body", "kinds": ["level"]})[0]
+    fr = C.get_effect("suspension_friction", ctx)
+    tab = normalise(S.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     assert "amplitude_dependence" in fp["kinds"]
-    null = normalise(E.synthesise(ctx, [], skeleton, sigma=0.03, seed=2))
+    null = normalise(S.synthesise(ctx, [], skeleton, sigma=0.03, seed=2))
     prob = Problem(null, "ballast:51", normalised=True)
     assert FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)["consistent_with_noise"]
 
@@ -191,13 +195,13 @@ def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
 
 def test_null_data_gives_none(ctx, skeleton):
     for seed in (11, 12, 13):
-        res = run(E.synthesise(ctx, [], skeleton, sigma=0.03, seed=seed), "ballast:51", Settings(n_bootstrap=2))
+        res = run(S.synthesise(ctx, [], skeleton, sigma=0.03, seed=seed), "ballast:51", Settings(n_bootstrap=2))
         assert res["verdict"] == "none" and res["steps"] == []
 
 
 def test_hidden_powertrain_is_named_and_the_gap_shrinks(ctx, skeleton):
-    pt = E.get_effect("powertrain_mode", ctx)
-    tab = E.synthesise(ctx, [(pt, (140.0, 13.0, 0.1, 1.0))], skeleton, sigma=0.03, seed=5)
+    pt = C.get_effect("powertrain_mode", ctx)
+    tab = S.synthesise(ctx, [(pt, (140.0, 13.0, 0.1, 1.0))], skeleton, sigma=0.03, seed=5)
     res = run(tab, "ballast:51", Settings(n_bootstrap=3))
     assert res["effects"] == ["powertrain_mode"], res["verdict"]
     step = res["steps"][0]
@@ -210,12 +214,12 @@ def test_hidden_powertrain_is_named_and_the_gap_shrinks(ctx, skeleton):
 
 
 def test_human_occupant_baseline_and_seat_mode(skeleton):
-    ctx = E.Context("human")
-    seat = E.get_effect("seat_cushion_mode", ctx)
-    H0 = E.synthesise(ctx, [], skeleton, sigma=0.0)
-    Ha = E.synthesise(ctx, [(seat, seat.absent)], skeleton, sigma=0.0)
+    ctx = C.Context("human")
+    seat = C.get_effect("seat_cushion_mode", ctx)
+    H0 = S.synthesise(ctx, [], skeleton, sigma=0.0)
+    Ha = S.synthesise(ctx, [(seat, seat.absent)], skeleton, sigma=0.0)
     assert np.abs(np.log(H0["magnitude"] / Ha["magnitude"])).max() < 1e-6
-    Hs = E.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
+    Hs = S.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
     sel = H0["path"] == "seat/floor"
     assert np.abs(np.log(Hs["magnitude"] / H0["magnitude"]))[sel].max() > 0.05
 
@@ -223,9 +227,9 @@ def test_human_occupant_baseline_and_seat_mode(skeleton):
 def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
     from pipeline.__main__ import main
 
-    sk = E.design(FREQS, (80.0,))
-    tyre = E.get_effect("tyre_damping", ctx)
-    tab = E.synthesise(ctx, [(tyre, (600.0,))], sk, sigma=0.03, seed=2)
+    sk = S.design(FREQS, (80.0,))
+    tyre = C.get_effect("tyre_damping", ctx)
+    tab = S.synthesise(ctx, [(tyre, (600.0,))], sk, sigma=0.03, seed=2)
     f = tmp_path / "measured.csv"
     tab.to_csv(f, index=False)
     assert main(["discrepancy-table", "--measured", str(f), "--occupant", "ballast:51", "--reports",
@@ -244,8 +248,8 @@ def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
 
 def test_a_wrong_uncertain_parameter_is_named_by_the_calibration(ctx, skeleton):
     """All strut dampers 40 % stronger: the calibration's likelihood-ratio test names parameter:damping alone."""
-    step = E.truth_step("parameter:damping", (1.4,), ctx)
-    tab = E.synthesise(ctx, [step], skeleton, sigma=0.03, seed=4)
+    step = S.truth_step("parameter:damping", (1.4,), ctx)
+    tab = S.synthesise(ctx, [step], skeleton, sigma=0.03, seed=4)
     res = run(tab, "ballast:51", Settings(n_bootstrap=2))
     assert res["effects"] == ["parameter:damping"], res["verdict"]
     assert res["steps"] == []   # no structural effect invented
@@ -262,7 +266,7 @@ def test_measured_pad_pattern_drives_the_model(ctx):
     from pipeline.dynamics.assembly import pad_kinematics
 
     f = np.array([1.5, 4.0, 9.0, 13.0])
-    sk = E.design(f, (80.0,), {"pitch": ("floor/pad_pitch", "floor_pitch/pad_pitch")})
+    sk = S.design(f, (80.0,), {"pitch": ("floor/pad_pitch", "floor_pitch/pad_pitch")})
     pads = {"FL": 1.02, "FR": 0.99 * np.exp(0.02j), "RL": -1.0, "RR": -0.97}
     w = 2 * np.pi * sk["frequency_hz"].to_numpy()
     amp = sk["input_amplitude_mm"].to_numpy() / 1000.0

@@ -8,17 +8,19 @@ import numpy as np
 import pytest
 
 from pipeline import config as config_mod
-from pipeline.discrepancy import effects as E
+from pipeline.discrepancy import candidates as C
 from pipeline.errors import InputError
 from pipeline.stages import discrepancy as stage
 from pipeline.stages.report import build_page, discrepancy_section
 
+from ..discrepancy import synthetic as S
+
 
 @pytest.fixture(scope="module")
 def measured(tmp_path_factory):
-    ctx = E.Context("ballast:51")
-    sk = E.design(np.round(np.arange(1.0, 20.01, 1.0), 3), (80.0,))
-    tab = E.synthesise(ctx, [(E.get_effect("tyre_damping", ctx), (700.0,))], sk, sigma=0.03, seed=3)
+    ctx = C.Context("ballast:51")
+    sk = S.design(np.round(np.arange(1.0, 20.01, 1.0), 3), (80.0,))
+    tab = S.synthesise(ctx, [(C.get_effect("tyre_damping", ctx), (700.0,))], sk, sigma=0.03, seed=3)
     path = tmp_path_factory.mktemp("m") / "transmissibility.parquet"
     tab.assign(kind="characterisation").to_parquet(path)
     return path

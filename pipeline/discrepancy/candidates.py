@@ -1,0 +1,396 @@
+"""Candidate effects: named augmentations of the baseline ride model (the library the workflow fits).
+
+Each :class:`Effect` has a few physical parameters with plausible bounds, an
+"absent" value (the parameters at which the augmented model *is* the
+baseline), a ``strength`` parameter (the one whose distance from absent says
+whether the effect is there), multi-start points for the fit, and the
+fingerprint it can produce (:mod:`.fingerprints`).
+
+Candidates (``candidate_library``):
+
+- ``seat_cushion_mode``: a seat frame of mass ``m_seat`` (kg, 0..40, absent 0)
+  with pitch and roll radii of gyration ``rho_pitch``, ``rho_roll`` (m,
+  0.05..1.2; effective values: frame plus the occupant's rotary inertia about
+  the seat, the occupant or ballast being a point mass) on four mounts at
+  (+-SEAT_MOUNT_HALF_X, +-SEAT_MOUNT_HALF_Y) m about the seat reference point,
+  between the floor and the cushion; the occupant's (ballast's) connection to
+  the floor now ends on the frame.  Total mount stiffness ``k_m = k5 / r``
+  with the compliance ratio ``r`` (0..3, absent 0: rigid mounts); total mount
+  damping ``c_m = d * c5 k_m / k5`` (same time constant as the cushion times
+  ``d``, 0.2..5).  The frame's pitch and roll are the model's ``seat_pitch``
+  and ``seat_roll`` (the cushion triangle's angles); without the frame those
+  paths read the floor's angles.  Fingerprint: a resonance of the
+  seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
+- ``powertrain_mode``: a mass ``m_pt`` (kg, 0..300, absent 0) on vertical
+  mounts at ``x_pt`` (m, 0.2..1.6, y = 0) of the body, mount frequency
+  ``f_pt`` (Hz, 5..20) and damping ratio ``zeta_pt`` (0.02..0.5):
+  a body resonance seen on every body path.
+- ``tyre_damping``: a viscous damper ``c_tyre`` (N s/m, 0..2000, absent 0)
+  parallel to each tyre: the height of the wheel-hop (hub) resonance.
+- ``suspension_friction``: Coulomb friction ``F_front``, ``F_rear`` (N, 0..400,
+  absent 0) in the struts.  In the frequency domain it is linearised per
+  frequency and input amplitude by harmonic balance,
+  ``c_eq = 4 F_c / (pi omega X_rel)`` added to the strut damper, with X_rel the
+  strut's relative displacement amplitude, iterated to a fixed point
+  (Newton's method, at most ``FRICTION_ITERATIONS`` steps), capped at
+  ``c_stick`` (N s/m, 1e3..2e5, log; start 2e4): when a strut sticks, what
+  still moves and dissipates is the strut's rubber mounting, so the
+  equivalent damping of a sticking strut is that of its mounts, not infinite.
+  Amplitude dependent: the fingerprint of a change between input amplitudes.
+- ``top_mount_stiffness``: a series stiffness ``k_tm = c / tau`` between the
+  damper and the body (``tau`` s, 0..0.03, absent 0: rigid mount), exactly
+  eliminated in the frequency domain: the damper branch has the impedance
+  ``i w c / (1 + i w tau)`` (damping falls off above 1/(2 pi tau)).
+- ``parameter:<name>``: a nominal mass, stiffness, damping or inertia scaled by
+  ``s`` (log scale, absent 1; plausible bounds ``PARAMETER_BOUNDS``: masses and
+  inertias 0.75..1.33, stiffness 0.4..2.5, damping 1/3..3).  ``parameter:damping`` scales the
+  front and rear strut damping together, ``parameter:tyre_stiffness`` all four
+  tyres (the hub-mode frequency).
+
+An effect changes the model in one of two ways: ``apply`` edits the model's
+description (bodies, connections: :mod:`pipeline.dynamics.assembly`);
+``strut`` adds an impedance to the struts (top mount, friction) that
+:mod:`.evaluate` eliminates exactly or solves for in the frequency domain.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, replace
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from pipeline.dynamics import Angle, Body, Connection, Junction, ModelSpec, Point, build_model
+
+CORNERS = ("FL", "FR", "RL", "RR")
+FRICTION_CAP = 20000.0  # N s/m: default c_stick (a sticking strut is held by its mounts, not a rigid link)
+
+
+# --------------------------------------------------------------------------- effect description
+
+@dataclass(frozen=True)
+class Effect:
+    """A named candidate augmentation of the baseline model.
+
+    ``params``: parameter names; ``bounds``: (lo, hi) per parameter in physical
+    units; ``absent``: the values at which the model is the baseline;
+    ``log``: per parameter, whether the fit works in log space; ``strength``:
+    indices of the parameters whose distance from absent is the effect's size
+    (the interval of at least one must exclude absent); ``starts``: multi-start
+    points (physical units) besides absent; ``fingerprint``: what it can produce
+    (``scope``: 'seat' | 'body' | 'any'; ``kinds``: a subset of
+    {'missing_resonance', 'shifted_resonance', 'level', 'amplitude_dependence'};
+    ``band``: (lo, hi) Hz where it acts).
+    """
+
+    name: str
+    params: tuple[str, ...]
+    bounds: tuple[tuple[float, float], ...]
+    absent: tuple[float, ...]
+    units: tuple[str, ...]
+    strength: tuple[int, ...]
+    log: tuple[bool, ...]
+    starts: tuple[tuple[float, ...], ...] = ()
+    fingerprint: Mapping = field(default_factory=dict)
+    description: str = ""
+    apply: Callable | None = None       # (spec, values, ctx) -> spec (structural change)
+    overrides: Callable | None = None   # (values, ctx) -> {connection/body edits} (parameter scale)
+    strut: Callable | None = None       # (values, ctx) -> {'tau': .., 'friction': {corner: F}}
+
+    @property
+    def k(self) -> int:
+        return len(self.params)
+
+    def clip(self, values) -> tuple[float, ...]:
+        return tuple(float(min(max(v, lo), hi)) for v, (lo, hi) in zip(values, self.bounds))
+
+
+@dataclass
+class Context:
+    """The baseline model: name, occupant, the built spec and a few nominal values."""
+
+    occupant: str
+    model: str = "integrated_10dof"
+    overrides: Mapping | None = None
+    spec: ModelSpec | None = None
+
+    def __post_init__(self):
+        if self.spec is None:
+            self.spec = build_model(self.model, occupant=self.occupant, overrides=self.overrides)
+        sp = self.spec
+        self.seat_point = (float(sp.parameters["seat_x"]), float(sp.parameters["seat_y"]))
+        cons = {c.name: c for c in sp.connections}
+        self.k5 = float(sp.parameters.get("k5", 200000.0))
+        self.c5 = float(sp.parameters.get("c5", 875.6))
+        self.strut_damping = {c: cons[f"suspension_{c}"].c for c in CORNERS if f"suspension_{c}" in cons}
+
+
+# --------------------------------------------------------------------------- structural augmentations
+
+def _is_floor(pt: Point, ctx: Context) -> bool:
+    return (pt.body == "body" and pt.source is None
+            and abs(pt.x - ctx.seat_point[0]) < 1e-9 and abs(pt.y - ctx.seat_point[1]) < 1e-9)
+
+
+SEAT_MOUNT_HALF_X = 0.20  # m: seat rails ~0.4 m apart, fore-aft and across (a typical car seat)
+SEAT_MOUNT_HALF_Y = 0.20
+
+
+def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+    m_s, r, d, rho_p, rho_r = v
+    if m_s <= 0 and r <= 0:
+        return spec
+    sx, sy = ctx.seat_point
+    frame = Point("seat_frame", sx, sy)
+    k_m = ctx.k5 / max(r, 1e-6)
+    c_m = d * ctx.c5 * k_m / ctx.k5
+    occupant_bodies = {"ballast", "lower_torso"}
+    cons = []
+    for c in spec.connections:
+        if _is_floor(c.a, ctx) and c.b.body in occupant_bodies:
+            c = replace(c, a=frame)
+        elif _is_floor(c.b, ctx) and c.a.body in occupant_bodies:
+            c = replace(c, b=frame)
+        cons.append(c)
+    outs = dict(spec.outputs)
+    rotates = m_s >= 0.01  # a massless frame (no inertia allowed) only translates: it turns with the floor
+    if rotates:
+        hx, hy = SEAT_MOUNT_HALF_X, SEAT_MOUNT_HALF_Y
+        for i, (dx, dy) in enumerate(((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))):
+            cons.append(Connection(f"seat_mount_{i + 1}", Point("body", sx + dx, sy + dy),
+                                   Point("seat_frame", sx + dx, sy + dy), k_m / 4, c_m / 4))
+        body = Body("seat_frame", m_s, m_s * rho_p ** 2, m_s * rho_r ** 2, x=sx, y=sy,
+                    labels={"z": "seat frame", "theta": "seat frame pitch", "phi": "seat frame roll"})
+        outs["seat_pitch"] = Angle("seat_frame", "theta")
+        outs["seat_roll"] = Angle("seat_frame", "phi")
+    else:
+        cons.append(Connection("seat_mounts", Point("body", sx, sy), frame, k_m, c_m))
+        body = Body("seat_frame", 0.0, x=sx, y=sy, labels={"z": "seat frame"})
+    seat = outs.get("seat")
+    if isinstance(seat, Junction) and _is_floor(seat.b, ctx):
+        outs["seat"] = replace(seat, b=frame)
+    elif isinstance(seat, Point) and _is_floor(seat, ctx):
+        outs["seat"] = frame
+    outs["seat_frame"] = frame
+    return replace(spec, bodies=list(spec.bodies) + [body], connections=cons, outputs=outs)
+
+
+def _powertrain(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+    m, f, zeta, x = v
+    if m < 0.01:  # below 10 g the mounts' stiffness would fall under the assembly's conditioning check
+        return spec
+    k = m * (2 * np.pi * f) ** 2
+    c = 2 * zeta * math.sqrt(k * m)
+    bodies = list(spec.bodies) + [Body("powertrain", m, x=x, y=0.0, labels={"z": "powertrain"})]
+    cons = list(spec.connections) + [Connection("powertrain_mounts", Point("body", x, 0.0),
+                                                Point("powertrain", x, 0.0), k, c)]
+    return replace(spec, bodies=bodies, connections=cons)
+
+
+def _tyre_damping(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+    (ct,) = v
+    if ct <= 0:
+        return spec
+    cons = [replace(c, c=c.c + ct) if c.name.startswith("tyre_") else c for c in spec.connections]
+    return replace(spec, connections=cons)
+
+
+# parameter:<name> -> how to scale it in the spec: ('con', prefix list, 'k'|'c') or ('body', names, attr)
+PARAMETERS: dict[str, tuple] = {
+    "sprung_mass": ("body", ("body",), "mass"),
+    "pitch_inertia": ("body", ("body",), "inertia_pitch"),
+    "roll_inertia": ("body", ("body",), "inertia_roll"),
+    "front_unsprung_mass": ("body", ("wheel_FL", "wheel_FR"), "mass"),
+    "rear_unsprung_mass": ("body", ("wheel_RL", "wheel_RR"), "mass"),
+    "front_suspension_stiffness": ("con", ("suspension_FL", "suspension_FR"), "k"),
+    "rear_suspension_stiffness": ("con", ("suspension_RL", "suspension_RR"), "k"),
+    "front_damping": ("con", ("suspension_FL", "suspension_FR"), "c"),
+    "rear_damping": ("con", ("suspension_RL", "suspension_RR"), "c"),
+    "damping": ("con", ("suspension_FL", "suspension_FR", "suspension_RL", "suspension_RR"), "c"),
+    "front_tyre_stiffness": ("con", ("tyre_FL", "tyre_FR"), "k"),
+    "rear_tyre_stiffness": ("con", ("tyre_RL", "tyre_RR"), "k"),
+    "tyre_stiffness": ("con", ("tyre_FL", "tyre_FR", "tyre_RL", "tyre_RR"), "k"),
+    "rear_roll_stiffness": ("con", ("rear_roll_coupling",), "k"),
+    "cushion_stiffness": ("con", ("cushion",), "k"),       # ballast occupant (k5)
+    "cushion_damping": ("con", ("cushion",), "c"),          # ballast occupant (c5)
+    "lower_torso_stiffness": ("con", ("seat_lower_torso",), "k"),  # human occupant (k4 k5 / (k4 + k5))
+    "lower_torso_damping": ("con", ("seat_lower_torso",), "c"),
+}
+# plausible scale bounds by kind: masses and inertias are weighed or computed (+-33 %); stiffness and
+# damping of rubber, tyres and dampers are uncertain by factors (the thesis: "damping values may not be
+# accurate enough"; realistic tyres are ~0.45-0.5 of the printed tyre stiffness)
+PARAMETER_BOUNDS = {"mass": (0.75, 4 / 3), "inertia_pitch": (0.75, 4 / 3), "inertia_roll": (0.75, 4 / 3),
+                    "k": (0.4, 2.5), "c": (1 / 3, 3.0)}
+SEAT_PARAMETERS = {"cushion_stiffness", "cushion_damping", "lower_torso_stiffness", "lower_torso_damping"}
+
+
+def _scale_parameter(name: str):
+    kind, targets, attr = PARAMETERS[name]
+
+    def apply(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+        (s,) = v
+        if s == 1.0:
+            return spec
+        if kind == "body":
+            bodies = [replace(b, **{attr: getattr(b, attr) * s}) if b.name in targets else b for b in spec.bodies]
+            return replace(spec, bodies=bodies)
+        cons = [replace(c, **{attr: getattr(c, attr) * s}) if c.name in targets else c for c in spec.connections]
+        return replace(spec, connections=cons)
+
+    return apply
+
+
+def parameter_available(name: str, spec: ModelSpec) -> bool:
+    kind, targets, attr = PARAMETERS[name]
+    names = {b.name for b in spec.bodies} if kind == "body" else {c.name for c in spec.connections}
+    if not all(t in names for t in targets):
+        return False
+    if kind == "body":
+        return all(getattr(b, attr) is not None for b in spec.bodies if b.name in targets)
+    return any(getattr(c, attr) > 0 for c in spec.connections if c.name in targets)
+
+
+# The baseline's uncertain parameters (issue 6, step 4: every candidate is refitted with them):
+# tyre stiffness (the printed 433/410 kN/m are stiff for radial tyres), strut damping (the thesis:
+# "the damping values may not be accurate enough") and the seat (cushion or buttocks) stiffness and
+# damping.  Front-rear pairs are a common scale and a front/rear balance (front x s b, rear x s / b),
+# so that "all dampers 40 % stronger" is one parameter.  name -> (targets, attribute, bounds); pairs:
+# name -> (front targets, rear targets, attribute, scale bounds, balance bounds).
+UNCERTAIN_PAIRS = {
+    "tyre_stiffness": (("tyre_FL", "tyre_FR"), ("tyre_RL", "tyre_RR"), "k", (0.4, 2.5), (2 / 3, 1.5)),
+    "damping": (("suspension_FL", "suspension_FR"), ("suspension_RL", "suspension_RR"), "c", (1 / 3, 3.0),
+                (0.5, 2.0)),
+}
+UNCERTAIN_SEAT = {   # the first of each list the baseline has
+    "stiffness": ("cushion_stiffness", "lower_torso_stiffness"),
+    "damping": ("cushion_damping", "lower_torso_damping"),
+}
+CALIBRATION = "calibration"
+
+
+def uncertain_names(ctx: Context) -> tuple[str, ...]:
+    """The calibration's parameter names for this baseline: ``parameter:<name>`` when reported."""
+    names = []
+    for pair in UNCERTAIN_PAIRS:
+        names += [pair, f"{pair}_front_rear"]
+    for options in UNCERTAIN_SEAT.values():
+        names += [n for n in options if parameter_available(n, ctx.spec)][:1]
+    return tuple(names)
+
+
+def covered_by_calibration(name: str) -> bool:
+    """Is ``parameter:<name>`` one of the calibration's parameters (or a front/rear part of one)?"""
+    pairs = {p for p in UNCERTAIN_PAIRS} | {f"{e}_{p}" for p in UNCERTAIN_PAIRS for e in ("front", "rear")}
+    return name in pairs or any(name in opts for opts in UNCERTAIN_SEAT.values())
+
+
+def _calibrate(names: Sequence[str]):
+    def apply(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
+        scale: dict[tuple[str, str], float] = {}
+        vals = dict(zip(names, v))
+        for pair, (front, rear, attr, _, _) in UNCERTAIN_PAIRS.items():
+            s_, b = vals.get(pair, 1.0), vals.get(f"{pair}_front_rear", 1.0)
+            for t in front:
+                scale[(t, attr)] = s_ * b
+            for t in rear:
+                scale[(t, attr)] = s_ / b
+        for n in names:
+            if n in PARAMETERS and n not in UNCERTAIN_PAIRS:
+                _, targets, attr = PARAMETERS[n]
+                for t in targets:
+                    scale[(t, attr)] = vals[n]
+        cons = []
+        for c in spec.connections:
+            for attr in ("k", "c"):
+                f = scale.get((c.name, attr), 1.0)
+                if f != 1.0:
+                    c = replace(c, **{attr: getattr(c, attr) * f})
+            cons.append(c)
+        return replace(spec, connections=cons)
+
+    return apply
+
+
+def calibration_effect(ctx: Context, fixed: Sequence[str] = ()) -> Effect:
+    """The baseline's uncertain parameters as one always-refitted effect (absent = nominal).
+
+    ``fixed``: names held at nominal (the likelihood-ratio test of one parameter).
+    Not a candidate: it is in every fit (:mod:`.select`); a parameter whose
+    interval excludes nominal and whose fixing at nominal costs more than the
+    significance threshold is reported as ``parameter:<name>``.
+    """
+    names = [n for n in uncertain_names(ctx) if n not in set(fixed)]
+    bounds = []
+    for n in names:
+        if n in UNCERTAIN_PAIRS:
+            bounds.append(UNCERTAIN_PAIRS[n][3])
+        elif n.endswith("_front_rear"):
+            bounds.append(UNCERTAIN_PAIRS[n[:-len("_front_rear")]][4])
+        else:
+            bounds.append(PARAMETER_BOUNDS[PARAMETERS[n][2]])
+    k = len(names)
+    start_tyre = tuple(0.5 if n == "tyre_stiffness" else 1.0 for n in names)
+    return Effect(CALIBRATION, tuple(names), tuple(bounds), (1.0,) * k, ("x nominal",) * k, tuple(range(k)),
+                  (True,) * k, starts=(start_tyre,), fingerprint={"scope": "any", "kinds": set(), "band": (0, 1e9)},
+                  description="the baseline's uncertain parameters (tyre stiffness, strut damping, seat), refitted",
+                  apply=_calibrate(tuple(names)))
+
+
+def candidate_library(ctx: Context) -> list[Effect]:
+    """All candidate effects applicable to the baseline model of ``ctx``."""
+    lib = [
+        Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "rho_pitch", "rho_roll"),
+               ((0.0, 40.0), (0.0, 3.0), (0.2, 5.0), (0.05, 1.2), (0.05, 1.2)), (0.0, 0.0, 1.0, 0.3, 0.3),
+               ("kg", "k5/k_mount", "x c5 k_m/k5", "m", "m"),
+               (0,), (False, False, True, True, True),
+               starts=((12.0, 0.5, 1.0, 0.3, 0.3), (12.0, 1.5, 1.0, 0.3, 0.3), (25.0, 1.0, 1.0, 0.3, 0.3),
+                       (6.0, 0.3, 2.0, 0.3, 0.3), (15.0, 0.4, 3.0, 0.6, 0.9)),
+               fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
+                            "band": (4.0, 25.0)},
+               description="seat-frame mass on its own mounts between floor and cushion",
+               apply=_seat_frame),
+        Effect("powertrain_mode", ("m_pt", "f_pt", "zeta_pt", "x_pt"),
+               ((0.0, 300.0), (5.0, 20.0), (0.02, 0.5), (0.2, 1.6)), (0.0, 12.0, 0.1, 1.0),
+               ("kg", "Hz", "-", "m"), (0,), (False, False, True, False),
+               starts=tuple((100.0, f, 0.1, 1.0) for f in (7.0, 9.5, 12.0, 14.5, 17.0)),
+               fingerprint={"scope": "body", "kinds": {"missing_resonance", "shifted_resonance", "level"},
+                            "band": (4.0, 25.0)},
+               description="powertrain mass on vertical mounts on the body, at x_pt",
+               apply=_powertrain),
+        Effect("tyre_damping", ("c_tyre",), ((0.0, 2000.0),), (0.0,), ("N s/m",), (0,), (False,),
+               starts=((300.0,), (700.0,), (1400.0,)),
+               fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (8.0, 25.0)},
+               description="viscous damping parallel to each tyre (hub-mode height)",
+               apply=_tyre_damping),
+        Effect("suspension_friction", ("F_front", "F_rear", "c_stick"), ((0.0, 400.0), (0.0, 400.0), (1e3, 2e5)),
+               (0.0, 0.0, FRICTION_CAP), ("N", "N", "N s/m"), (0, 1), (False, False, True),
+               starts=((100.0, 100.0, FRICTION_CAP), (200.0, 50.0, FRICTION_CAP), (100.0, 100.0, 5000.0)),
+               fingerprint={"scope": "body", "kinds": {"amplitude_dependence", "shifted_resonance", "level"},
+                            "band": (0.0, 25.0)},
+               description="Coulomb friction in the struts (harmonic-balance equivalent damping per amplitude)",
+               strut=lambda v, ctx: {"friction": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]},
+                                     "c_stick": v[2] if len(v) > 2 else FRICTION_CAP}),
+        Effect("top_mount_stiffness", ("tau",), ((0.0, 0.03),), (0.0,), ("s (= c/k_tm)",), (0,), (False,),
+               starts=((0.005,), (0.012,), (0.022,)),
+               fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (3.0, 25.0)},
+               description="series stiffness k_tm = c/tau in the damper mounting (damping falls off above 1/(2 pi tau))",
+               strut=lambda v, ctx: {"tau": v[0]}),
+    ]
+    for name in PARAMETERS:
+        if not parameter_available(name, ctx.spec) or covered_by_calibration(name):
+            continue
+        scope = "seat" if name in SEAT_PARAMETERS else "body"
+        lib.append(Effect(f"parameter:{name}", ("scale",), (PARAMETER_BOUNDS[PARAMETERS[name][2]],), (1.0,),
+                          ("x nominal",), (0,), (True,), starts=((0.8,), (1.25,)),
+                          fingerprint={"scope": scope, "kinds": {"shifted_resonance", "level"}, "band": (0.0, 25.0)},
+                          description=f"nominal {name.replace('_', ' ')} scaled",
+                          apply=_scale_parameter(name)))
+    return lib
+
+
+def get_effect(name: str, ctx: Context) -> Effect:
+    for e in candidate_library(ctx):
+        if e.name == name:
+            return e
+    raise ValueError(f"unknown effect {name!r}; candidates are: {', '.join(e.name for e in candidate_library(ctx))}")

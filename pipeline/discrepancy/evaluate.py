@@ -1,0 +1,268 @@
+"""The augmented model's transmissibility at every measured point: realise the effects, solve, read the paths.
+
+:func:`realise` applies (effect, values) steps to the baseline description and
+assembles it (:mod:`pipeline.dynamics.assembly`); :func:`predict` solves
+``(K + s C + s^2 M + sum_j dZ_j(s) g_j g_j^T) X = (B_k + s B_c) u``, ``s = i w``,
+for every frequency of the measured table in one batched solve (the core is
+:func:`pipeline.dynamics.response.dynamic_stiffness`), ``dZ_j`` being a
+strut's extra impedance: the top mount's exact elimination, and Coulomb
+friction's harmonic-balance equivalent damping, found per frequency and
+amplitude by Newton's method on its fixed point (warm-started from the last
+solution held in a :class:`FrictionStarts` the caller owns).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Sequence
+
+import numpy as np
+
+from pipeline.dynamics import assemble, pad_kinematics
+from pipeline.dynamics.models import CORNER_PATTERNS
+from pipeline.dynamics.paths import resolve_path
+from pipeline.dynamics.response import dynamic_stiffness, input_forces
+
+from .candidates import CORNERS, FRICTION_CAP, Context
+
+FRICTION_ITERATIONS = 30
+
+@dataclass
+class Realised:
+    """An assembled augmented model plus its strut impedance modifications."""
+
+    asm: object
+    strut_g: dict            # corner -> gradient over the DOFs of the strut's relative displacement
+    strut_c: dict            # corner -> damper c of the strut (N s/m)
+    tau: float = 0.0
+    friction: dict = field(default_factory=dict)
+    c_stick: float = FRICTION_CAP   # N s/m, the cap of the friction's equivalent damping
+
+
+def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Realised:
+    """Apply the (effect, values) steps to the baseline spec (parameter scales first) and assemble."""
+    spec = ctx.spec
+    ordered = sorted(steps, key=lambda s: 0 if s[0].name.startswith("parameter:") else 1)
+    tau, friction, c_stick = 0.0, {}, FRICTION_CAP
+    for eff, vals in ordered:
+        if eff.apply is not None:
+            spec = eff.apply(spec, tuple(vals), ctx)
+        if eff.strut is not None:
+            st = eff.strut(tuple(vals), ctx)
+            tau += st.get("tau", 0.0)
+            for c, F in st.get("friction", {}).items():
+                friction[c] = friction.get(c, 0.0) + F
+            c_stick = st.get("c_stick", c_stick)
+    asm = assemble(spec)
+    g, cs = {}, {}
+    for con in spec.connections:
+        if con.name.startswith("suspension_"):
+            c = con.name.split("_", 1)[1]
+            g[c], cs[c] = asm.point_gradient(con.b)[0] - asm.point_gradient(con.a)[0], con.c
+    return Realised(asm, g, cs, tau, {k: v for k, v in friction.items() if v > 0}, c_stick)
+
+
+# --------------------------------------------------------------------------- prediction
+
+@dataclass
+class Group:
+    """Rows of the measured table sharing a mode and an amplitude group: one batched solve."""
+
+    mode: str
+    amp: str
+    f: np.ndarray                # unique frequencies (Hz)
+    amplitude_m: np.ndarray      # pad corner displacement amplitude per frequency (m)
+    rows: list                   # (row indices, frequency indices, path)
+    u: np.ndarray | None = None  # (F, 4) measured pad pattern per frequency, FL FR RL RR, per amplitude_m
+    _kin: dict | None = field(default=None, repr=False)   # pad kinematics of u per frequency (cached)
+    _nominal: tuple | None = field(default=None, repr=False)  # (key, nominal pattern per frequency) (cached)
+
+
+def make_groups(data, outputs) -> list[Group]:
+    """Group the rows of a normalised measured table (see :func:`pipeline.discrepancy.gap.normalise`)."""
+    groups = []
+    for (mode, amp), sub in data.groupby(["mode", "amp"], sort=True):
+        f, inv = np.unique(sub["frequency_hz"].to_numpy(float), return_inverse=True)
+        amp_mm = np.zeros(f.size)
+        np.maximum.at(amp_mm, inv, sub["input_amplitude_mm"].to_numpy(float))
+        rows = []
+        for path, ps in sub.groupby("path", sort=True):
+            resolve_path(path, mode, outputs)   # fail early on a path the model cannot read
+            pos = np.searchsorted(f, ps["frequency_hz"].to_numpy(float))
+            rows.append((ps.index.to_numpy(), pos, str(path)))
+        # input_amplitude_mm is the mean actuator amplitude (ETL); the pattern's corner amplitude is
+        # that over the mean |pattern| (1 for heave/pitch/roll, 1/2 for pitch-roll: two pads still)
+        pat = CORNER_PATTERNS.get(str(mode), {"x": 1})
+        scale = float(np.mean([abs(v) for v in pat.values()]))
+        amplitude_m = amp_mm / 1000.0 / scale
+        groups.append(Group(str(mode), str(amp), f, amplitude_m, rows, _measured_pattern(sub, inv, f, amplitude_m)))
+    return groups
+
+
+PAD_PATTERN_COLUMNS = tuple(f"pad_accel_{part}_{c}_ms2" for c in CORNERS for part in ("re", "im"))
+
+
+def _measured_pattern(sub, inv, f, amplitude_m) -> np.ndarray | None:
+    """The pads' measured displacement phasors (ETL pad_accel_* columns) per frequency, per amplitude_m.
+
+    None (the nominal pattern is used) unless every row of the group has all four corners.
+    """
+    if not all(c in sub.columns for c in PAD_PATTERN_COLUMNS):
+        return None
+    a = sub[list(PAD_PATTERN_COLUMNS)].to_numpy(float)
+    if not np.all(np.isfinite(a)):
+        return None
+    acc = np.zeros((f.size, len(CORNERS)), dtype=complex)
+    acc[inv] = a[:, 0::2] + 1j * a[:, 1::2]            # every row of a run carries the same pattern
+    w = 2 * np.pi * f
+    disp = acc / (-(w * w))[:, None]                    # displacement phasor, m
+    return disp / amplitude_m[:, None]
+
+
+def group_pattern(asm, grp: Group) -> np.ndarray:
+    """(F, m) input pattern per frequency over ``asm.inputs``: measured where known, else the nominal one.
+
+    The same array object for the same inputs and pattern (its kinematics are cached on it)."""
+    if grp.u is not None and tuple(asm.inputs) == CORNERS:
+        return grp.u
+    nominal = mode_pattern(asm, grp.mode)
+    key = (tuple(asm.inputs), nominal.tobytes())
+    if grp._nominal is None or grp._nominal[0] != key:
+        grp._nominal = (key, np.repeat(nominal[None], grp.f.size, axis=0))
+    return grp._nominal[1]
+
+
+def _group_kinematics(asm, grp: Group, U: np.ndarray) -> dict:
+    """Pad heave (m), pitch and roll (rad) of each frequency's pattern (cached on the group)."""
+    if grp._kin is None or grp._kin["U"] is not U:
+        geo = asm.spec.geometry or {}
+        per = [pad_kinematics(geo, dict(zip(asm.inputs, row))) for row in U]
+        grp._kin = {"U": U, **{k: np.array([p[k] for p in per]) for k in ("heave", "pitch", "roll", "warp")}}
+    return grp._kin
+
+
+def mode_pattern(asm, mode: str) -> np.ndarray:
+    """The model's nominal input pattern of a rig mode over ``asm.inputs`` (complex, per unit)."""
+    pat = asm.spec.patterns[mode]
+    return np.array([complex(pat.get(k, 0.0)) for k in asm.inputs])
+
+
+def _system(rm: Realised, f: np.ndarray):
+    """A(f) (F, n, n) with the strut modifications except friction; s; strut gradients."""
+    A, s = dynamic_stiffness(rm.asm, f)
+    corners = [c for c in CORNERS if c in rm.strut_g]
+    G = np.array([rm.strut_g[c] for c in corners])            # (j, n)
+    GG = np.einsum("ji,jk->jik", G, G)                         # (j, n, n)
+    if rm.tau > 0:
+        cj = np.array([rm.strut_c[c] for c in corners])
+        dZ = s[:, None] * cj[None] / (1 + s[:, None] * rm.tau) - s[:, None] * cj[None]   # (F, j)
+        A = A + np.tensordot(dZ, GG, axes=(1, 0))
+    return A, s, corners, G, GG
+
+
+class FrictionStarts(dict):
+    """The friction solver's last fixed point per (mode, amplitude group, frequencies, struts): a fit's
+    evaluations differ by small steps, so Newton then needs one or two iterations instead of five or six.
+    Owned by the caller (one per problem), so results depend on that problem's calls only."""
+
+    LIMIT = 256
+
+    def remember(self, key, value) -> None:
+        if len(self) > self.LIMIT:
+            self.clear()
+        self[key] = value
+
+
+def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionStarts | None = None):
+    """Complex DOF responses X (F, n) per unit pattern, s (F,), pattern u (friction: at the group's amplitudes)."""
+    asm = rm.asm
+    u = group_pattern(asm, grp)                                 # (F, m)
+    A, s, corners, G, GG = _system(rm, grp.f)
+    rhs = input_forces(asm, s, u)
+    X = np.linalg.solve(A, rhs[..., None])[..., 0]
+    if not rm.friction:
+        return X, s, u
+    Fc = np.array([rm.friction.get(c, 0.0) for c in corners])
+    w = np.abs(s)
+    amp = grp.amplitude_m
+    cap = math.log(rm.c_stick)
+
+    def target(X):  # log of the harmonic-balance damping for the current response
+        xrel = np.abs(X @ G.T) * amp[:, None]
+        return np.clip(np.log(4 * np.maximum(Fc[None], 1e-9) / (np.pi * w[:, None] * np.maximum(xrel, 1e-12))),
+                       -14.0, cap)
+
+    # warm start from the last fixed point of this group; the answer is the same to tol
+    key = (grp.mode, grp.amp, grp.f.tobytes(), tuple(corners))
+    l = target(X)
+    last = starts.get(key) if starts is not None else None
+    if last is not None and last.shape == l.shape:
+        l = last
+    # fixed point l = L(l) in l = ln c_eq (per frequency and strut) by Newton's method: with
+    # Af X = rhs, dX/dl_j = -Af^-1 g_j (s c_j g_j . X), so dL_i/dl_j = -Re(conj(x_i) dx_i/dl_j)/|x_i|^2,
+    # x_i = g_i . X, from one extra solve with the strut gradients as right-hand sides
+    nj = len(corners)
+    eye = np.eye(nj)[None]
+    for _ in range(FRICTION_ITERATIONS):
+        c = np.exp(l)
+        Af = A + np.tensordot(s[:, None] * c, GG, axes=(1, 0))
+        sol = np.linalg.solve(Af, np.concatenate([rhs[..., None], np.repeat(G.T[None], len(s), 0)], axis=2))
+        X, Y = sol[..., 0], sol[..., 1:]                          # (F, n), (F, n, j)
+        x = X @ G.T                                                # (F, j)
+        L = target(X)
+        g = L - l
+        if np.max(np.abs(g)) < tol:
+            break
+        GY = np.einsum("in,fnj->fij", G, Y)                        # g_i . Af^-1 g_j
+        dx = -GY * (s[:, None] * c * x)[:, None, :]                # dx_i/dl_j
+        dL = -np.real(np.conj(x)[:, :, None] * dx) / np.maximum(np.abs(x) ** 2, 1e-300)[:, :, None]
+        free = (L > -14.0 + 1e-9) & (L < cap - 1e-9)
+        dL = dL * free[:, :, None]
+        step = np.linalg.solve(eye - dL, g[..., None])[..., 0]
+        l = np.minimum(l + np.clip(step, -2.0, 2.0), cap)
+    if starts is not None:
+        starts.remember(key, l)
+    return X, s, u
+
+
+def _linear_solves(rm: Realised, groups: Sequence[Group]) -> dict:
+    """Linear model: one batched solve over every distinct frequency, each group's pattern a column.
+
+    Returns (mode, amp) -> (X (F, n), s (F,), pattern (F, m)) for each group.
+    """
+    asm = rm.asm
+    fu = np.unique(np.concatenate([g.f for g in groups]))
+    A, s, *_ = _system(rm, fu)
+    pats = [group_pattern(asm, g) for g in groups]
+    rhs = np.zeros((fu.size, asm.n, len(groups)), dtype=complex)
+    for j, (g, U) in enumerate(zip(groups, pats)):
+        pos = np.searchsorted(fu, g.f)
+        rhs[pos, :, j] = input_forces(asm, s[pos], U)
+    X = np.linalg.solve(A, rhs)                                 # (F, n, groups)
+    return {(g.mode, g.amp): (X[np.searchsorted(fu, g.f), :, j], s[np.searchsorted(fu, g.f)], U)
+            for j, (g, U) in enumerate(zip(groups, pats))}
+
+
+def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: FrictionStarts | None = None) -> np.ndarray:
+    """Complex model transmissibility at each row of the measured table (row order)."""
+    out = np.full(n_rows, np.nan + 0j)
+    asm = rm.asm
+    lin = _linear_solves(rm, groups) if not rm.friction else None
+    for grp in groups:
+        X, s, u = lin[(grp.mode, grp.amp)] if lin is not None else solve_group(rm, grp, starts=starts)
+        kin = _group_kinematics(asm, grp, u)
+        cache = {}
+
+        def ev(name):
+            if name not in cache:
+                if name.startswith("pad_"):
+                    cache[name] = kin[name[4:]]
+                else:
+                    cache[name] = asm.outputs[name].evaluate(s, X, u)
+            return cache[name]
+
+        for idx, pos, path in grp.rows:
+            o, r = resolve_path(path, grp.mode, asm.outputs)   # an effect may add outputs (seat_pitch)
+            out[idx] = (ev(o) / ev(r))[pos]
+    return out
