@@ -85,9 +85,28 @@ def normalise(df: pd.DataFrame, *, characterisation_only: bool = True) -> pd.Dat
 
     scale = np.array([float(np.mean([abs(x) for x in CORNER_PATTERNS.get(m, {"x": 1}).values()]))
                       for m in d["mode"]])
-    d["amp"] = [f"{v:.0f}mm/s" for v in np.round(2 * np.pi * f * a / scale)]
+    d["amp"] = amplitude_levels(2 * np.pi * f * a / scale)
     d["band"] = band_label(f)
     return d.reset_index(drop=True)
+
+
+# Achieved peak pad velocities closer than this ratio belong to one level: a rig's controller lands
+# within a few per cent of its target (e.g. 78-85 mm/s around 80) from frequency to frequency, while
+# deliberately different levels of a linearity check differ by factors (20, 40, 80 mm/s).
+LEVEL_RATIO = 1.25
+
+
+def amplitude_levels(velocity_mm_s) -> list[str]:
+    """Amplitude-level label per row, e.g. ``'80mm/s'``: sorted velocities split where one is more than
+    :data:`LEVEL_RATIO` times the one before; each level is labelled by its median, rounded to 1 mm/s."""
+    v = np.asarray(velocity_mm_s, dtype=float)
+    order = np.argsort(v, kind="stable")
+    vs = v[order]
+    level = np.concatenate([[0], np.cumsum(vs[1:] > LEVEL_RATIO * vs[:-1])]) if v.size else np.zeros(0, int)
+    names = {k: f"{np.median(vs[level == k]):.0f}mm/s" for k in np.unique(level)}
+    out = np.empty(v.size, dtype=object)
+    out[order] = [names[k] for k in level]
+    return list(out)
 
 
 def DEFAULT_AMPLITUDE(f):

@@ -193,6 +193,23 @@ def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
 
 # --------------------------------------------------------------------------- the decision
 
+def test_achieved_levels_near_one_nominal_are_one_amplitude_group(ctx):
+    """A rig lands within a few per cent of its target: 78-85 mm/s around 80 is one level, and a linear
+    car measured so shows no amplitude dependence; deliberately different levels stay apart."""
+    f = np.arange(1.0, 20.01, 1.0)
+    rng = np.random.default_rng(5)
+    sk = S.design(f, (80.0,), {"heave": ("floor/pad", "seat/pad")})
+    sk["input_amplitude_mm"] *= rng.uniform(78, 85, len(sk)) / 80.0
+    tab = S.synthesise(ctx, [], sk, sigma=0.02, seed=1)
+    d = normalise(tab)
+    assert d["amp"].nunique() == 1 and d["amp"].iloc[0] in {"80mm/s", "81mm/s", "82mm/s"}
+    fp = FP.fingerprint(d, residual(d, V.predict(V.realise(ctx, []), V.make_groups(d, V.realise(ctx, []).asm.outputs),
+                                                  len(d))), estimate_noise(d).sigma, np.ones(len(d)))
+    assert not fp["amplitude"]["tested"]
+    two = normalise(S.synthesise(ctx, [], S.design(f, (20.0, 40.0, 80.0), {"heave": ("floor/pad",)}), sigma=0.0))
+    assert sorted(two["amp"].unique()) == ["20mm/s", "40mm/s", "80mm/s"]
+
+
 def test_null_data_gives_none(ctx, skeleton):
     for seed in (11, 12, 13):
         res = run(S.synthesise(ctx, [], skeleton, sigma=0.03, seed=seed), "ballast:51", Settings(n_bootstrap=2))
