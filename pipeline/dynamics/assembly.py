@@ -251,11 +251,10 @@ class OutputMap:
     axis: str | None = None
 
     def evaluate(self, s: np.ndarray, X: np.ndarray, u: np.ndarray) -> np.ndarray:
-        """Output for complex frequencies ``s`` (F,), DOF responses X (F, n), input amplitudes u (m,)."""
-        W = np.stack([self.nx0, self.nx1], axis=1).astype(complex)
-        XW = np.ascontiguousarray(X, dtype=complex) @ W
-        u = np.asarray(u, dtype=complex)
-        num = XW[:, 0] + s * XW[:, 1] + (u @ self.nu0) + s * (u @ self.nu1)
+        """Output for complex frequencies ``s`` (F,), DOF responses X (F, n), input amplitudes u (m,) or (F, m)."""
+        if self.d1 == 0.0:   # a point or an angle: no velocity terms (nx1 = nu1 = 0, d0 = 1)
+            return (X @ self.nx0 + u @ self.nu0) / self.d0
+        num = X @ self.nx0 + s * (X @ self.nx1) + (u @ self.nu0) + s * (u @ self.nu1)
         return num / (self.d0 + s * self.d1)
 
 
@@ -347,18 +346,25 @@ def assemble(spec: ModelSpec) -> Assembled:
     B_k = np.zeros((n, m))
     B_c = np.zeros((n, m))
     names = set()
+    grads: dict[Point, tuple[np.ndarray, np.ndarray]] = {}   # a point shared by connections: one gradient
+    G, Hs, ks, cs = [], [], [], []
     for con in spec.connections:
         if con.name in names:
             raise ValueError(f"model {spec.name!r}: duplicate connection {con.name!r}")
         names.add(con.name)
         what = f"model {spec.name!r} connection {con.name!r}"
-        ga, ha = _gradients(con.a, bodies, index, spec.inputs, n, what)
-        gb, hb = _gradients(con.b, bodies, index, spec.inputs, n, what)
-        g, h = gb - ga, hb - ha
-        K += con.k * np.outer(g, g)
-        C += con.c * np.outer(g, g)
-        B_k -= con.k * np.outer(g, h)
-        B_c -= con.c * np.outer(g, h)
+        for pt in (con.a, con.b):
+            if pt not in grads:
+                grads[pt] = _gradients(pt, bodies, index, spec.inputs, n, what)
+        (ga, ha), (gb, hb) = grads[con.a], grads[con.b]
+        G.append(gb - ga)
+        Hs.append(hb - ha)
+        ks.append(con.k)
+        cs.append(con.c)
+    if G:   # sum over connections of k g g^T (and c g g^T, -k g h^T, -c g h^T) as matrix products
+        G, Hs, ks, cs = np.array(G), np.array(Hs), np.array(ks), np.array(cs)
+        K, C = G.T @ (ks[:, None] * G), G.T @ (cs[:, None] * G)
+        B_k, B_c = -G.T @ (ks[:, None] * Hs), -G.T @ (cs[:, None] * Hs)
 
     outputs: dict[str, OutputMap] = {}
     for name, out in spec.outputs.items():
