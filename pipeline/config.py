@@ -268,7 +268,8 @@ class Discrepancy:
                             rules=(OCCUPANT,))
     bootstrap: int = setting(19, "Parametric-bootstrap replicates of the significance threshold.", INTEGER,
                              rules=(_at_least(0),))
-    max_effects: int = setting(3, "At most this many structural effects, added greedily.", INTEGER,
+    max_effects: int = setting(6, "At most this many effects in an explanation (structural effects and "
+                               "parameter drifts alike), found by a beam search.", INTEGER,
                                rules=(_at_least(1),))
 
 

@@ -30,7 +30,7 @@ FULL = {
 AS_DICT_JSON = {
     "default": (
         '{"design": {"seat_reference_x_m": -0.1, "seat_reference_y_m": -0.37}, "discrepancy": {"bootstrap": 19, '
-        '"enabled": true, "max_effects": 3, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
+        '"enabled": true, "max_effects": 6, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
         '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": null}, "statistics": {"angular_measure": "seat_z", "contour_ratings": '
         '[2.0, 3.0, 4.0], "contour_reference_hz": 4.0, "covariates": [], "dci_accelerations_ms2": [0.1, 0.16, '
         '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "ordinal_quadrature_points": 10, "sensitive_accel_ms2": 0.4}}'),
@@ -43,7 +43,7 @@ AS_DICT_JSON = {
         '"ordinal_quadrature_points": 5, "sensitive_accel_ms2": 0.25}}'),
     "weightings": (
         '{"design": {"seat_reference_x_m": -0.1, "seat_reference_y_m": -0.37}, "discrepancy": {"bootstrap": 19, '
-        '"enabled": true, "max_effects": 3, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
+        '"enabled": true, "max_effects": 6, "occupant": "ballast:51"}, "metrics": {"channel_weightings": {}, '
         '"mtvv_method": "linear", "mtvv_tau_s": 1.0, "weightings": ["Wd"]}, "statistics": {"angular_measure": "seat_z", "contour_ratings": '
         '[2.0, 3.0, 4.0], "contour_reference_hz": 4.0, "covariates": [], "dci_accelerations_ms2": [0.1, 0.16, '
         '0.25, 0.4, 0.63, 1.0], "min_participants": 3, "ordinal_quadrature_points": 10, "sensitive_accel_ms2": 0.4}}'),

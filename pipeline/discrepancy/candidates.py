@@ -14,10 +14,15 @@ Candidates (``candidate_library``):
   the seat, the occupant or ballast being a point mass) on four mounts at
   (+-SEAT_MOUNT_HALF_X, +-SEAT_MOUNT_HALF_Y) m about the seat reference point,
   between the floor and the cushion; the occupant's (ballast's) connection to
-  the floor now ends on the frame.  Total mount stiffness ``k_m = k5 / r``
-  with the compliance ratio ``r`` (0..3, absent 0: rigid mounts); total mount
-  damping ``c_m = d * c5 k_m / k5`` (same time constant as the cushion times
-  ``d``, 0.2..5).  The frame's pitch and roll are the model's ``seat_pitch``
+  the floor now ends on the frame, its stiffness and damping scaled by
+  ``above`` (0.2..50, log, absent 1).  Total mount stiffness ``k_m = k5 / r``
+  with the compliance ratio ``r`` (0..20, absent 0: rigid mounts; fitted in
+  square-root coordinates, fine near 0); total mount damping
+  ``c_m = d * c5 k_m / k5`` (the cushion's time constant times ``d``,
+  0.05..20, log).  So the compliance can sit above the mass (a frame under
+  the cushion: r small), below it (a seat mass carrying the occupant, the
+  cushion's compliance in its mount: ``above`` large, r near 1), or in a soft
+  suspension-like mount (r up to 20, a mount 0.05 x k5).  The frame's pitch and roll are the model's ``seat_pitch``
   and ``seat_roll`` (the cushion triangle's angles); without the frame those
   paths read the floor's angles.  Fingerprint: a resonance of the
   seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
@@ -38,14 +43,19 @@ Candidates (``candidate_library``):
   equivalent damping of a sticking strut is that of its mounts, not infinite.
   Amplitude dependent: the fingerprint of a change between input amplitudes.
 - ``top_mount_stiffness``: a series stiffness ``k_tm = c / tau`` between the
-  damper and the body (``tau`` s, 0..0.03, absent 0: rigid mount), exactly
+  damper and the body (``tau_front``, ``tau_rear`` s, 0..0.03, absent 0: rigid
+  mount; front and rear mounts and dampers differ), exactly
   eliminated in the frequency domain: the damper branch has the impedance
   ``i w c / (1 + i w tau)`` (damping falls off above 1/(2 pi tau)).
 - ``parameter:<name>``: a nominal mass, stiffness, damping or inertia scaled by
   ``s`` (log scale, absent 1; plausible bounds ``PARAMETER_BOUNDS``: masses and
-  inertias 0.75..1.33, stiffness 0.4..2.5, damping 1/3..3).  ``parameter:damping`` scales the
-  front and rear strut damping together, ``parameter:tyre_stiffness`` all four
-  tyres (the hub-mode frequency).
+  inertias 0.75..1.33, stiffness 0.4..2.5, damping 1/3..3), for both axles
+  (``parameter:damping``, ``parameter:tyre_stiffness`` (the hub-mode frequency),
+  ``parameter:suspension_stiffness``) or one (``parameter:front_damping``, ...).
+  The baseline's uncertain parameters (tyre stiffness: the printed 433/410 kN/m
+  are stiff for radial tyres; strut damping: the thesis says "the damping values
+  may not be accurate enough"; the seat) are candidates like any other: a
+  drift must earn its parameter under the same criterion as a structural effect.
 
 An effect changes the model in one of two ways: ``apply`` edits the model's
 description (bodies, connections: :mod:`pipeline.dynamics.assembly`);
@@ -75,13 +85,15 @@ class Effect:
 
     ``params``: parameter names; ``bounds``: (lo, hi) per parameter in physical
     units; ``absent``: the values at which the model is the baseline;
-    ``log``: per parameter, whether the fit works in log space; ``strength``:
+    ``log``: per parameter, the fit's coordinate: True = log, False = linear, ``"sqrt"`` = square root
+    (a range from 0 over several decades, resolved near 0); ``strength``:
     indices of the parameters whose distance from absent is the effect's size
     (the interval of at least one must exclude absent); ``starts``: multi-start
     points (physical units) besides absent; ``fingerprint``: what it can produce
     (``scope``: 'seat' | 'body' | 'any'; ``kinds``: a subset of
     {'missing_resonance', 'shifted_resonance', 'level', 'amplitude_dependence'};
-    ``band``: (lo, hi) Hz where it acts).
+    ``band``: (lo, hi) Hz where it acts); ``bound_ok``: indices of parameters that may end on a bound
+    without meaning "this form does not fit" (a cap, such as friction's sticking damping).
     """
 
     name: str
@@ -90,13 +102,14 @@ class Effect:
     absent: tuple[float, ...]
     units: tuple[str, ...]
     strength: tuple[int, ...]
-    log: tuple[bool, ...]
+    log: tuple[bool | str, ...]
     starts: tuple[tuple[float, ...], ...] = ()
     fingerprint: Mapping = field(default_factory=dict)
     description: str = ""
     apply: Callable | None = None       # (spec, values, ctx) -> spec (structural change)
     overrides: Callable | None = None   # (values, ctx) -> {connection/body edits} (parameter scale)
     strut: Callable | None = None       # (values, ctx) -> {'tau': .., 'friction': {corner: F}}
+    bound_ok: tuple[int, ...] = ()
 
     @property
     def k(self) -> int:
@@ -138,8 +151,8 @@ SEAT_MOUNT_HALF_Y = 0.20
 
 
 def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-    m_s, r, d, rho_p, rho_r = v
-    if m_s <= 0 and r <= 0:
+    m_s, r, d, above, rho_p, rho_r = v
+    if m_s <= 0 and r <= 0 and above == 1.0:
         return spec
     sx, sy = ctx.seat_point
     frame = Point("seat_frame", sx, sy)
@@ -149,9 +162,9 @@ def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
     cons = []
     for c in spec.connections:
         if _is_floor(c.a, ctx) and c.b.body in occupant_bodies:
-            c = replace(c, a=frame)
+            c = replace(c, a=frame, k=c.k * above, c=c.c * above)
         elif _is_floor(c.b, ctx) and c.a.body in occupant_bodies:
-            c = replace(c, b=frame)
+            c = replace(c, b=frame, k=c.k * above, c=c.c * above)
         cons.append(c)
     outs = dict(spec.outputs)
     rotates = m_s >= 0.01  # a massless frame (no inertia allowed) only translates: it turns with the floor
@@ -203,6 +216,7 @@ PARAMETERS: dict[str, tuple] = {
     "roll_inertia": ("body", ("body",), "inertia_roll"),
     "front_unsprung_mass": ("body", ("wheel_FL", "wheel_FR"), "mass"),
     "rear_unsprung_mass": ("body", ("wheel_RL", "wheel_RR"), "mass"),
+    "suspension_stiffness": ("con", ("suspension_FL", "suspension_FR", "suspension_RL", "suspension_RR"), "k"),
     "front_suspension_stiffness": ("con", ("suspension_FL", "suspension_FR"), "k"),
     "rear_suspension_stiffness": ("con", ("suspension_RL", "suspension_RR"), "k"),
     "front_damping": ("con", ("suspension_FL", "suspension_FR"), "c"),
@@ -251,101 +265,19 @@ def parameter_available(name: str, spec: ModelSpec) -> bool:
     return any(getattr(c, attr) > 0 for c in spec.connections if c.name in targets)
 
 
-# The baseline's uncertain parameters (issue 6, step 4: every candidate is refitted with them):
-# tyre stiffness (the printed 433/410 kN/m are stiff for radial tyres), strut damping (the thesis:
-# "the damping values may not be accurate enough") and the seat (cushion or buttocks) stiffness and
-# damping.  Front-rear pairs are a common scale and a front/rear balance (front x s b, rear x s / b),
-# so that "all dampers 40 % stronger" is one parameter.  name -> (targets, attribute, bounds); pairs:
-# name -> (front targets, rear targets, attribute, scale bounds, balance bounds).
-UNCERTAIN_PAIRS = {
-    "tyre_stiffness": (("tyre_FL", "tyre_FR"), ("tyre_RL", "tyre_RR"), "k", (0.4, 2.5), (2 / 3, 1.5)),
-    "damping": (("suspension_FL", "suspension_FR"), ("suspension_RL", "suspension_RR"), "c", (1 / 3, 3.0),
-                (0.5, 2.0)),
-}
-UNCERTAIN_SEAT = {   # the first of each list the baseline has
-    "stiffness": ("cushion_stiffness", "lower_torso_stiffness"),
-    "damping": ("cushion_damping", "lower_torso_damping"),
-}
-CALIBRATION = "calibration"
-
-
-def uncertain_names(ctx: Context) -> tuple[str, ...]:
-    """The calibration's parameter names for this baseline: ``parameter:<name>`` when reported."""
-    names = []
-    for pair in UNCERTAIN_PAIRS:
-        names += [pair, f"{pair}_front_rear"]
-    for options in UNCERTAIN_SEAT.values():
-        names += [n for n in options if parameter_available(n, ctx.spec)][:1]
-    return tuple(names)
-
-
-def covered_by_calibration(name: str) -> bool:
-    """Is ``parameter:<name>`` one of the calibration's parameters (or a front/rear part of one)?"""
-    pairs = {p for p in UNCERTAIN_PAIRS} | {f"{e}_{p}" for p in UNCERTAIN_PAIRS for e in ("front", "rear")}
-    return name in pairs or any(name in opts for opts in UNCERTAIN_SEAT.values())
-
-
-def _calibrate(names: Sequence[str]):
-    def apply(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-        scale: dict[tuple[str, str], float] = {}
-        vals = dict(zip(names, v))
-        for pair, (front, rear, attr, _, _) in UNCERTAIN_PAIRS.items():
-            s_, b = vals.get(pair, 1.0), vals.get(f"{pair}_front_rear", 1.0)
-            for t in front:
-                scale[(t, attr)] = s_ * b
-            for t in rear:
-                scale[(t, attr)] = s_ / b
-        for n in names:
-            if n in PARAMETERS and n not in UNCERTAIN_PAIRS:
-                _, targets, attr = PARAMETERS[n]
-                for t in targets:
-                    scale[(t, attr)] = vals[n]
-        cons = []
-        for c in spec.connections:
-            for attr in ("k", "c"):
-                f = scale.get((c.name, attr), 1.0)
-                if f != 1.0:
-                    c = replace(c, **{attr: getattr(c, attr) * f})
-            cons.append(c)
-        return replace(spec, connections=cons)
-
-    return apply
-
-
-def calibration_effect(ctx: Context, fixed: Sequence[str] = ()) -> Effect:
-    """The baseline's uncertain parameters as one always-refitted effect (absent = nominal).
-
-    ``fixed``: names held at nominal (the likelihood-ratio test of one parameter).
-    Not a candidate: it is in every fit (:mod:`.select`); a parameter whose
-    interval excludes nominal and whose fixing at nominal costs more than the
-    significance threshold is reported as ``parameter:<name>``.
-    """
-    names = [n for n in uncertain_names(ctx) if n not in set(fixed)]
-    bounds = []
-    for n in names:
-        if n in UNCERTAIN_PAIRS:
-            bounds.append(UNCERTAIN_PAIRS[n][3])
-        elif n.endswith("_front_rear"):
-            bounds.append(UNCERTAIN_PAIRS[n[:-len("_front_rear")]][4])
-        else:
-            bounds.append(PARAMETER_BOUNDS[PARAMETERS[n][2]])
-    k = len(names)
-    start_tyre = tuple(0.5 if n == "tyre_stiffness" else 1.0 for n in names)
-    return Effect(CALIBRATION, tuple(names), tuple(bounds), (1.0,) * k, ("x nominal",) * k, tuple(range(k)),
-                  (True,) * k, starts=(start_tyre,), fingerprint={"scope": "any", "kinds": set(), "band": (0, 1e9)},
-                  description="the baseline's uncertain parameters (tyre stiffness, strut damping, seat), refitted",
-                  apply=_calibrate(tuple(names)))
-
-
 def candidate_library(ctx: Context) -> list[Effect]:
     """All candidate effects applicable to the baseline model of ``ctx``."""
     lib = [
-        Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "rho_pitch", "rho_roll"),
-               ((0.0, 40.0), (0.0, 3.0), (0.2, 5.0), (0.05, 1.2), (0.05, 1.2)), (0.0, 0.0, 1.0, 0.3, 0.3),
-               ("kg", "k5/k_mount", "x c5 k_m/k5", "m", "m"),
-               (0,), (False, False, True, True, True),
-               starts=((12.0, 0.5, 1.0, 0.3, 0.3), (12.0, 1.5, 1.0, 0.3, 0.3), (25.0, 1.0, 1.0, 0.3, 0.3),
-                       (6.0, 0.3, 2.0, 0.3, 0.3), (15.0, 0.4, 3.0, 0.6, 0.9)),
+        Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "above_scale",
+                                     "rho_pitch", "rho_roll"),
+               ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 50.0), (0.05, 1.2), (0.05, 1.2)),
+               (0.0, 0.0, 1.0, 1.0, 0.3, 0.3),
+               ("kg", "k5/k_mount", "x c5 k_m/k5", "x occupant's connection", "m", "m"),
+               (0,), (False, "sqrt", True, True, True, True),
+               starts=((12.0, 0.5, 1.0, 1.0, 0.3, 0.3), (12.0, 1.5, 1.0, 1.0, 0.3, 0.3),
+                       (25.0, 1.0, 1.0, 1.0, 0.3, 0.3), (6.0, 0.3, 2.0, 1.0, 0.3, 0.3),
+                       (15.0, 0.4, 3.0, 1.0, 0.6, 0.9), (20.0, 1.0, 1.0, 10.0, 0.3, 0.3),
+                       (15.0, 8.0, 3.0, 1.0, 0.3, 0.3)),
                fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
                description="seat-frame mass on its own mounts between floor and cushion",
@@ -367,22 +299,25 @@ def candidate_library(ctx: Context) -> list[Effect]:
                (0.0, 0.0, FRICTION_CAP), ("N", "N", "N s/m"), (0, 1), (False, False, True),
                starts=((100.0, 100.0, FRICTION_CAP), (200.0, 50.0, FRICTION_CAP), (100.0, 100.0, 5000.0)),
                fingerprint={"scope": "body", "kinds": {"amplitude_dependence", "shifted_resonance", "level"},
-                            "band": (0.0, 25.0)},
+                            "band": (0.0, 25.0), "needs_when_testable": "amplitude_dependence"},
                description="Coulomb friction in the struts (harmonic-balance equivalent damping per amplitude)",
                strut=lambda v, ctx: {"friction": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]},
-                                     "c_stick": v[2] if len(v) > 2 else FRICTION_CAP}),
-        Effect("top_mount_stiffness", ("tau",), ((0.0, 0.03),), (0.0,), ("s (= c/k_tm)",), (0,), (False,),
-               starts=((0.005,), (0.012,), (0.022,)),
+                                     "c_stick": v[2] if len(v) > 2 else FRICTION_CAP},
+               bound_ok=(2,)),
+        Effect("top_mount_stiffness", ("tau_front", "tau_rear"), ((0.0, 0.03), (0.0, 0.03)), (0.0, 0.0),
+               ("s (= c/k_tm)", "s (= c/k_tm)"), (0, 1), (False, False),
+               starts=((0.005, 0.005), (0.012, 0.012), (0.022, 0.022), (0.01, 0.003), (0.003, 0.01)),
                fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (3.0, 25.0)},
-               description="series stiffness k_tm = c/tau in the damper mounting (damping falls off above 1/(2 pi tau))",
-               strut=lambda v, ctx: {"tau": v[0]}),
+               description="series stiffness k_tm = c/tau in the damper mountings, front and rear (damping falls "
+                           "off above 1/(2 pi tau))",
+               strut=lambda v, ctx: {"tau": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]}}),
     ]
     for name in PARAMETERS:
-        if not parameter_available(name, ctx.spec) or covered_by_calibration(name):
+        if not parameter_available(name, ctx.spec):
             continue
         scope = "seat" if name in SEAT_PARAMETERS else "body"
         lib.append(Effect(f"parameter:{name}", ("scale",), (PARAMETER_BOUNDS[PARAMETERS[name][2]],), (1.0,),
-                          ("x nominal",), (0,), (True,), starts=((0.8,), (1.25,)),
+                          ("x nominal",), (0,), (True,), starts=((0.5,), (0.8,), (1.25,), (2.0,)),
                           fingerprint={"scope": scope, "kinds": {"shifted_resonance", "level"}, "band": (0.0, 25.0)},
                           description=f"nominal {name.replace('_', ' ')} scaled",
                           apply=_scale_parameter(name)))

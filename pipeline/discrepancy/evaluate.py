@@ -35,7 +35,7 @@ class Realised:
     asm: object
     strut_g: dict            # corner -> gradient over the DOFs of the strut's relative displacement
     strut_c: dict            # corner -> damper c of the strut (N s/m)
-    tau: float = 0.0
+    tau: dict = field(default_factory=dict)   # corner -> top-mount time constant c/k_tm (s)
     friction: dict = field(default_factory=dict)
     c_stick: float = FRICTION_CAP   # N s/m, the cap of the friction's equivalent damping
 
@@ -44,13 +44,14 @@ def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Re
     """Apply the (effect, values) steps to the baseline spec (parameter scales first) and assemble."""
     spec = ctx.spec
     ordered = sorted(steps, key=lambda s: 0 if s[0].name.startswith("parameter:") else 1)
-    tau, friction, c_stick = 0.0, {}, FRICTION_CAP
+    tau, friction, c_stick = {}, {}, FRICTION_CAP
     for eff, vals in ordered:
         if eff.apply is not None:
             spec = eff.apply(spec, tuple(vals), ctx)
         if eff.strut is not None:
             st = eff.strut(tuple(vals), ctx)
-            tau += st.get("tau", 0.0)
+            for c, t in st.get("tau", {}).items():
+                tau[c] = tau.get(c, 0.0) + t
             for c, F in st.get("friction", {}).items():
                 friction[c] = friction.get(c, 0.0) + F
             c_stick = st.get("c_stick", c_stick)
@@ -60,7 +61,7 @@ def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Re
         if con.name.startswith("suspension_"):
             c = con.name.split("_", 1)[1]
             g[c], cs[c] = asm.point_gradient(con.b)[0] - asm.point_gradient(con.a)[0], con.c
-    return Realised(asm, g, cs, tau, {k: v for k, v in friction.items() if v > 0}, c_stick)
+    return Realised(asm, g, cs, {k: v for k, v in tau.items() if v > 0}, {k: v for k, v in friction.items() if v > 0}, c_stick)
 
 
 # --------------------------------------------------------------------------- prediction
@@ -154,9 +155,10 @@ def _system(rm: Realised, f: np.ndarray):
     corners = [c for c in CORNERS if c in rm.strut_g]
     G = np.array([rm.strut_g[c] for c in corners])            # (j, n)
     GG = np.einsum("ji,jk->jik", G, G)                         # (j, n, n)
-    if rm.tau > 0:
+    if any(rm.tau.get(c, 0.0) > 0 for c in corners):
         cj = np.array([rm.strut_c[c] for c in corners])
-        dZ = s[:, None] * cj[None] / (1 + s[:, None] * rm.tau) - s[:, None] * cj[None]   # (F, j)
+        tj = np.array([rm.tau.get(c, 0.0) for c in corners])
+        dZ = s[:, None] * cj[None] / (1 + s[:, None] * tj[None]) - s[:, None] * cj[None]   # (F, j)
         A = A + np.tensordot(dZ, GG, axes=(1, 0))
     return A, s, corners, G, GG
 

@@ -148,6 +148,11 @@ def compatible(effect, fp: dict) -> tuple[bool, str]:
     if scope == "body" and es == "seat":
         return False, "discrepancy on body paths only; effect acts on the seat"
     kinds = set(fp["kinds"])
+    needs = want.get("needs_when_testable")
+    if needs == "amplitude_dependence" and fp["amplitude"].get("tested") and needs not in kinds:
+        # friction's own signature: with two or more levels measured and no difference between them,
+        # a nonlinear damper large enough to matter is ruled out
+        return False, "needs amplitude dependence, and the amplitude levels measured show none"
     if "amplitude_dependence" in kinds and "amplitude_dependence" not in want.get("kinds", ()):
         # a linear effect cannot explain amplitude dependence alone, but may explain the rest: allowed,
         # the held-out amplitude test decides

@@ -68,13 +68,11 @@ SIMULATED_FOOTER = "SIMULATED DATA - not measurements of any car"
 
 
 def gap_figure(result: dict, out_png, simulated: bool = False) -> Path:
-    """The gap per path (RMS ln-residual) of the baseline, the calibrated baseline and the final model."""
+    """The gap per path (RMS ln-residual) of the baseline, after each accepted effect, and of the final model."""
     from pipeline.report.figures import pyplot, save, watermark
 
     plt = pyplot()
     bars = [("baseline (nominal)", result["baseline_gap"])]
-    if result.get("calibration"):
-        bars.append(("baseline, uncertain params refitted", result["calibration"]["gap_after"]))
     bars += [(f"+ {s['effect']}", s["gap_after"]) for s in result["steps"]]
     paths = sorted(result["baseline_gap"]["by_path"])
     fig, ax = plt.subplots(figsize=(11, 4.2))
@@ -165,24 +163,34 @@ def write(result: dict, out_dir, *, with_figures: bool = True, stage: str = "dis
     return doc
 
 
+def parameter_text(p: dict) -> str:
+    """One fitted parameter as the verdict and the HTML report print it: value [95 % interval] unit."""
+    return (f"{p['name']} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {p['unit']}"
+            f"{'' if p.get('identified', True) else ' (not identified)'}")
+
+
+def alternative_text(a: dict) -> str:
+    """An indistinguishable alternative: its BIC behind, its gap, and the measurement that separates it."""
+    sep = a["separated_by"]
+    return (f"{a['effect']}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {sep['path']} in "
+            f"{sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
+            f"{sep['difference_ln']:+.3f} in ln|H| there)")
+
+
 def verdict_text(result: dict) -> str:
     bg, fg = result["baseline_gap"], result["final_gap"]
     lines = [f"discrepancy: {result['verdict']}",
              f"  noise ({result['noise']['method']}): {result['noise']['level']:.4f} (ln units)",
              f"  gap baseline {bg['gap']:.4f} ({bg['ratio']:.2f} x noise) -> final {fg['gap']:.4f} "
              f"({fg['ratio']:.2f} x noise)"]
-    cal = result.get("calibration")
-    if cal:
-        lines.append(f"  calibration (the baseline's uncertain parameters refitted): gap {cal['gap_before']['gap']:.4f}"
-                     f" -> {cal['gap_after']['gap']:.4f}")
     for i, s in enumerate(result["steps"], 1):
-        ps = ", ".join(f"{p['name']} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {p['unit']}"
-                       for p in s["parameters"])
+        ps = ", ".join(parameter_text(p) for p in s["parameters"])
         lines.append(f"  step {i}: {s['effect']} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
-                     f"{s['gap_after']['gap']:.4f}")
-    if cal and cal.get("parameters"):
-        lines.append("  final values of the uncertain parameters (x nominal; * = off nominal, significant): " +
-                     ", ".join(f"{p['name']} {p['value']:.3g} [{p['low']:.3g}, {p['high']:.3g}]"
-                               f"{'*' if p['significant'] else ''}" for p in cal["parameters"]))
+                     f"{s['gap_after']['gap']:.4f}{' (partial)' if s.get('partial') else ''}")
+        lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]
+    crit = result.get("criterion")
+    if crit:
+        lines.append(f"  BIC {crit['bic_baseline']:.1f} -> {crit['bic_final']:.1f} ({crit['free_parameters']} free "
+                     f"parameters, beam {crit['beam']})")
     lines.append(f"  {len(result['rejected'])} candidate evaluations rejected; runtime {result['runtime_s']:.1f} s")
     return "\n".join(lines)

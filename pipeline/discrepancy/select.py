@@ -1,46 +1,35 @@
-"""Score the candidate effects and choose (or refuse to choose) the missing one.
+"""Score the candidate effects and choose (or refuse to choose) the explanation of the discrepancy.
 
-0. **Calibration**: the baseline's uncertain parameters (tyre stiffness and its
-   front/rear balance, strut damping and its balance, the seat's stiffness and
-   damping: :func:`.candidates.calibration_effect`) are fitted first and stay free
-   in every later fit, so each candidate is judged against the best the
-   baseline can do.  At the end each of them is tested (held at nominal,
-   everything else refitted: a likelihood-ratio test at ``ALPHA_EFFECT / n``,
-   scaled by chi2/dof when a discrepancy remains) and reported as
-   ``parameter:<name>`` when off nominal.
+The candidates (:func:`.candidates.candidate_library`) are structural effects (a seat frame, a
+powertrain, tyre damping, friction, top mounts) and drifts of nominal parameters (``parameter:<name>``,
+the baseline's uncertain ones included: tyre stiffness, strut damping, the seat); they compete on
+the same footing.
 
-For each candidate whose fingerprint fits (:func:`.fingerprints.compatible`):
-
-1. **Fit**: bounded multi-start least squares (``scipy.optimize.least_squares``,
-   'trf') of the noise-weighted log-magnitude residual ``(ln|H_meas| -
-   ln|H_model|)/sigma``: screened with the model so far held (at the current
-   and at the nominal calibration), then the best ``joint_top`` refitted jointly
-   with the calibration and the effects already accepted (warm-started at their
-   values); the candidate starts at "absent" and at its own start points.
-   Parameters are fitted in [0, 1] coordinates (log for scale-type parameters).
-2. **Criteria**, all required:
-   - improvement ``d_chi2 = chi2_before - chi2_after`` above the significance
-     threshold ``max(analytic, bootstrap)``: analytic = the chi2_k quantile at
-     ``ALPHA_EFFECT / n_candidates`` (Bonferroni); bootstrap = the largest
-     improvement the candidate achieves on ``n_bootstrap`` parametric
-     replicates of the current model plus noise (sigma per point), which
-     calibrates for the strength parameter on its boundary and for nuisance
-     parameters that are undefined when the effect is absent;
-   - information criterion: ``dBIC = d_chi2 - k ln N > 0``;
-   - held-out gap: the current model and the model with the candidate both
-     refitted without a held-out part (each amplitude group in turn when there
-     are two or more, else even/odd frequencies); the candidate's chi2 on the
-     held-out part must be the lower;
-   - plausible values: the strength parameter not at its far bound, and its
-     95 % interval (Jacobian covariance) excludes "absent";
-   - it explains the located discrepancy: at least ``MIN_EXPLAINED`` (half)
-     of the excess chi2 (chi2 - n) of at least one flagged (path, band) cell
-     is removed (a small improvement spread thinly is not a name).
-   Candidates are tried in order of dBIC; the first that passes everything is
-   accepted.  None passing: the answer is ``none`` when the residual is
-   consistent with noise, else "unexplained discrepancy at <cells>".
-3. **Iterate** greedily, at most ``max_effects`` (3) structural effects,
-   re-checking the null (:func:`.fingerprints.null_check`) before each step.
+1. **Criterion**: BIC = chi2 + k ln N, chi2 the noise-weighted log-magnitude residual
+   ``sum ((ln|H_meas| - ln|H_model|)/sigma)^2`` and k every free parameter of the explanation, so a
+   one-parameter tyre damper beats four parameter shifts that fit as well.
+2. **Forward selection with a beam** (:func:`_search`): from each of the ``beam`` (3) best partial
+   explanations of a depth, every candidate compatible with its residual's fingerprint
+   (:func:`.fingerprints.compatible`) is screened (bounded multi-start least squares,
+   ``scipy.optimize.least_squares`` 'trf', the model so far held), the ``joint_top`` best refitted
+   jointly with the model so far, and kept when it passes the cheap checks (:func:`_plausible`):
+   dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
+   its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
+   strength did not run to "absent", no constrained parameter ends on a bound: :func:`_form_does_not_fit`);
+   at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  A partial
+   explanation whose residual is consistent with noise (:func:`.fingerprints.null_check`) is not
+   extended.  The explanation of least BIC over every depth wins, then **backward elimination**
+   drops any effect whose removal (the rest refitted) does not raise the BIC.
+3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
+   more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
+   on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
+   strength on its boundary and nuisance parameters undefined when it is absent), and the held-out
+   part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies).
+4. **How sure**: per parameter whether it is identified (its interval against its plausible range);
+   per effect the alternatives within ``AMBIGUITY_DBIC`` (indistinguishable on the data) with the
+   measurement that would separate them (:func:`separating_measurement`); a step after which the gap
+   stays above ``PARTIAL_RATIO`` x noise is partial, with where it remains.  The answer is ``none``
+   when the baseline's residual is consistent with noise.
 """
 
 from __future__ import annotations
@@ -56,25 +45,38 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .candidates import CALIBRATION, Context, Effect, calibration_effect, candidate_library
+from .candidates import Context, Effect, candidate_library
 from .evaluate import FrictionStarts, make_groups, predict, realise
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
-# A nominal value is "wrong" (parameter:<name>) only when it is off by more than this as well as
-# significantly: nominal stiffness and damping are not known better than about +-10 %, and a few per
-# cent of drift is what an uncertain parameter does when it soaks up an imperfect model elsewhere.
-MIN_PARAMETER_CHANGE = 0.10
 MIN_EXPLAINED = 0.5   # an accepted effect removes at least half the excess chi2 of some flagged cell
 Z95 = 1.959964
+# A parameter is identified when its 95 % interval spans at most half of its plausible range (in the
+# fit's coordinates: log for scale-type parameters); wider, the data say little about its value.
+IDENTIFIED_WIDTH = 0.5
+# Alternatives whose BIC is within this of the chosen effect's are indistinguishable on the data
+# (a BIC difference below 6 is not "strong" evidence: Kass & Raftery 1995, J. Am. Stat. Assoc. 90, 773).
+AMBIGUITY_DBIC = 6.0
+SCREEN_STARTS = 2   # a screen runs least squares from the 2 best of a candidate's start points
+MAX_ALTERNATIVE_REFITS = 4   # per step: the closest screened candidates refitted to test them as alternatives
+PARTIAL_RATIO = 2.0   # a step after which the gap stays above this many times the noise is partial
+AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
+CONSTRAINED_SE_Z = 0.25  # ... and the data push it there when its standard error (same coordinates) is below this
 
 
 # --------------------------------------------------------------------------- parameter coordinates
 
 def _to_z(eff: Effect, vals) -> np.ndarray:
+    """Physical values -> fit coordinates in [0, 1] (log, square root or linear between the bounds)."""
     z = []
     for v, (lo, hi), lg in zip(vals, eff.bounds, eff.log):
-        z.append((math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)) if lg else (v - lo) / (hi - lo))
+        if lg == "sqrt":
+            z.append(math.sqrt(max(v - lo, 0.0) / (hi - lo)))
+        elif lg:
+            z.append((math.log(v) - math.log(lo)) / (math.log(hi) - math.log(lo)))
+        else:
+            z.append((v - lo) / (hi - lo))
     return np.clip(np.array(z, dtype=float), 0.0, 1.0)
 
 
@@ -82,7 +84,12 @@ def _from_z(eff: Effect, z) -> tuple[float, ...]:
     out = []
     for zi, (lo, hi), lg in zip(z, eff.bounds, eff.log):
         zi = float(min(max(zi, 0.0), 1.0))
-        out.append(math.exp(math.log(lo) + zi * (math.log(hi) - math.log(lo))) if lg else lo + zi * (hi - lo))
+        if lg == "sqrt":
+            out.append(lo + zi * zi * (hi - lo))
+        elif lg:
+            out.append(math.exp(math.log(lo) + zi * (math.log(hi) - math.log(lo))))
+        else:
+            out.append(lo + zi * (hi - lo))
     return tuple(out)
 
 
@@ -129,13 +136,14 @@ class Fit:
 
 def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand: Effect | None,
         rows: np.ndarray | None = None, lnm: np.ndarray | None = None, extra_starts=(), max_nfev: int = 60,
-        starts: Sequence | None = None, joint: bool = True, _fixed: Sequence = ()) -> Fit:
+        starts: Sequence | None = None, joint: bool = True, _fixed: Sequence = (), prescreen: int | None = None) -> Fit:
     """Multi-start bounded fit of the accepted effects' and the candidate's parameters.
 
-    ``joint=False`` keeps the accepted effects at their values (screening)."""
+    ``joint=False`` keeps the accepted effects at their values (screening); ``prescreen``: start the
+    least-squares runs only from the best few start points by their chi2 (one evaluation each)."""
     if not joint and accepted and cand is not None:
         f = fit(prob, [], cand, rows=rows, lnm=lnm, extra_starts=extra_starts, max_nfev=max_nfev,
-                starts=starts, joint=True, _fixed=list(accepted))
+                starts=starts, joint=True, _fixed=list(accepted), prescreen=prescreen)
         return f
     effs = [e for e, _ in accepted] + ([cand] if cand is not None else [])
     if not effs:
@@ -166,13 +174,18 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
 
     best = None
     nfev = 0
-    seen = set()
+    seen, z0s = set(), []
     for st in cand_starts:
         z0 = np.concatenate([z_acc, _to_z(cand, st)]) if cand is not None else z_acc
         key = tuple(np.round(z0, 6))
-        if key in seen:
-            continue
-        seen.add(key)
+        if key not in seen:
+            seen.add(key)
+            z0s.append(z0)
+    if prescreen is not None and len(z0s) > prescreen:
+        c0 = [float(np.sum(fun(z) ** 2)) for z in z0s]
+        nfev += len(z0s)
+        z0s = [z0s[i] for i in np.argsort(c0, kind="stable")[:prescreen]]
+    for z0 in z0s:
         try:
             res = least_squares(fun, z0, bounds=(0.0, 1.0), method="trf", diff_step=1e-4, max_nfev=max_nfev,
                                 x_scale=1.0)
@@ -189,7 +202,11 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
 
 
 def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[dict]:
-    """95 % intervals from the Jacobian covariance, per parameter of every effect in the fit."""
+    """95 % intervals from the Jacobian covariance, per parameter of every effect in the fit.
+
+    Each row also says whether the parameter is ``identified`` (its interval spans at most
+    :data:`IDENTIFIED_WIDTH` of its plausible range, ``interval_fraction``) and ends ``at_bound``.
+    """
     J = fitres.jac
     k = J.shape[1]
     try:
@@ -208,7 +225,9 @@ def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[
             hi = zz.copy(); hi[j] = hi_z
             out.append({"effect": e.name, "name": name, "value": v[j], "unit": e.units[j],
                         "low": _from_z(e, lo)[j], "high": _from_z(e, hi)[j], "bounds": list(e.bounds[j]),
-                        "absent": e.absent[j], "z": float(z), "se_z": float(se[i]), "strength": j in e.strength})
+                        "absent": e.absent[j], "z": float(z), "se_z": float(se[i]), "strength": j in e.strength,
+                        "interval_fraction": float(hi_z - lo_z), "identified": bool(hi_z - lo_z <= IDENTIFIED_WIDTH),
+                        "at_bound": bool(z <= AT_BOUND_Z or z >= 1 - AT_BOUND_Z), "bound_ok": j in e.bound_ok})
             i += 1
     return out
 
@@ -217,13 +236,13 @@ def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[
 
 @dataclass
 class Settings:
-    max_effects: int = 3
+    max_effects: int = 6                      # effects in an explanation (structural and drifts alike)
     n_bootstrap: int = 19
     seed: int = 0
     candidates: Sequence[str] | None = None   # restrict the library (names); None = all
     max_nfev: int = 60
-    joint_top: int = 3                        # candidates refitted jointly with the accepted effects
-    calibrate: bool = True                    # refit the baseline's uncertain parameters in every fit
+    joint_top: int = 3                        # candidates per partial explanation refitted jointly
+    beam: int = 3                             # partial explanations carried to the next depth
 
 
 def _explained(prob: Problem, flagged_cells: pd.DataFrame, f: Fit) -> dict:
@@ -270,7 +289,7 @@ def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, f
     H0 = prob.H(accepted)
     ln0 = np.log(np.abs(H0))
     imp = []
-    # In each replicate only the candidate is fitted, the model so far (calibration and accepted
+    # In each replicate only the candidate is fitted, the model so far (the other effects
     # effects) held at its values: the improvement a candidate with parameters on their boundary can
     # make out of noise alone.  (Refitting everything in every replicate as well costs 10-20x the time
     # for a threshold that is dominated by the candidate's own freedom.)
@@ -286,44 +305,280 @@ def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, f
             "q95": float(np.quantile(imp, 0.95)) if imp.size else 0.0, "improvements": imp.round(3).tolist()}
 
 
+def _form_does_not_fit(e: Effect, mine: list[dict]) -> list[str]:
+    """Reasons a fitted form is no explanation: its strength ran to "absent", or a parameter the data
+    constrain ended on a bound of its plausible range (the form is being bent to fit something else)."""
+    z_absent = _to_z(e, e.absent)
+    out = []
+    strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
+    if strong and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong):
+        out.append("this form does not fit: its strength ran to 'absent' (" +
+                   ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
+    bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
+            and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
+    if bent:
+        out.append("this form does not fit: " + ", ".join(
+            f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-{p['bounds'][1]:.4g})"
+            for p in bent))
+    return out
+
+
+def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequence[float] = (80.0,)) -> dict:
+    """Where two explanations predict the most different response: the (mode, path, band) of the rig's
+    measured paths (:data:`pipeline.dynamics.paths.MEASURED_PATHS`, 0.5-20 Hz) with the largest RMS of
+    ``ln|H_a| - ln|H_b|``, and the frequency of the largest difference there (ln units)."""
+    from pipeline.dynamics.models import CORNER_PATTERNS
+    from pipeline.dynamics.paths import MEASURED_PATHS
+
+    f = np.round(np.arange(0.5, 20.001, 0.25), 3)
+    rows = []
+    for mode, paths in MEASURED_PATHS.items():
+        mean_pat = float(np.mean([abs(x) for x in CORNER_PATTERNS[mode].values()]))
+        for path in paths:
+            for v in velocities_mm_s:
+                rows += [{"mode": mode, "path": path, "frequency_hz": fi, "magnitude": 1.0,
+                          "input_amplitude_mm": v / (2 * np.pi * fi) * mean_pat} for fi in f]
+    d = normalise(pd.DataFrame(rows))
+    groups = make_groups(d, realise(ctx, []).asm.outputs)
+    starts = FrictionStarts()
+    diff = np.log(np.abs(predict(realise(ctx, list(model_a)), groups, len(d), starts)) /
+                  np.abs(predict(realise(ctx, list(model_b)), groups, len(d), starts)))
+    d = d.assign(diff=diff)
+    cell = d.groupby(["mode", "path", "band"])["diff"].apply(lambda x: float(np.sqrt(np.mean(x ** 2))))
+    mode, path, band = cell.idxmax()
+    sub = d[(d["mode"] == mode) & (d["path"] == path) & (d["band"] == band)]
+    i = sub["diff"].abs().idxmax()
+    return {"mode": mode, "path": path, "band": band, "rms_difference_ln": float(cell.max()),
+            "frequency_hz": float(d.at[i, "frequency_hz"]), "difference_ln": float(d.at[i, "diff"])}
+
+
 def _as_fit(prob: Problem, accepted) -> Fit:
     """A Fit at the given values (z, Jacobian), for intervals of the final model."""
     return fit(prob, accepted, None, max_nfev=1)
 
 
-def _calibration_tests(prob: Problem, accepted, settings: Settings, full: Fit) -> dict:
-    """Which of the baseline's uncertain parameters are off nominal: a likelihood-ratio test per parameter.
+def step_phrase(step: dict) -> str:
+    """One step as the verdict says it: the effect, or "A or B (indistinguishable ...)" with the measurement
+    that would separate them, the parameters the data do not pin down, and "partial" with where the gap stays."""
+    text = step["effect"]
+    alts = step.get("alternatives") or []
+    if alts:
+        sep = alts[0]["separated_by"]
+        text = (" or ".join([text] + [a["effect"] for a in alts]) +
+                f" (indistinguishable on these data, dBIC <= {AMBIGUITY_DBIC:g}; {sep['path']} in {sep['mode']} "
+                f"near {sep['frequency_hz']:.4g} Hz would separate them)")
+    if step.get("not_identified"):
+        text += " [not identified: " + ", ".join(
+            f"{p['name']} {p['low']:.3g}-{p['high']:.3g} of {p['bounds'][0]:.3g}-{p['bounds'][1]:.3g} {p['unit']}"
+            for p in step["parameters"] if p["name"] in step["not_identified"]) + "]"
+    if step.get("partial"):
+        text += (f" (partial: gap {step['gap_after']['ratio']:.1f} x noise remains" +
+                 (f" at {', '.join(step['remaining'][:4])})" if step["remaining"] else ")"))
+    return text
 
-    Each parameter is held at nominal and everything else refitted; the rise in
-    chi2 (divided by chi2/dof when that is above 1) must exceed the chi2_1
-    quantile at ``ALPHA_EFFECT / n`` (Bonferroni; the parameter is interior, so
-    the analytic threshold holds), the 95 % interval must exclude nominal and
-    the value be off nominal by at least ``MIN_PARAMETER_CHANGE``.  Those are
-    reported as ``parameter:<name>``.
-    """
-    cal_vals = dict(zip(accepted[0][0].params, accepted[0][1]))
-    chi2_full = full.chi2   # ``full``: the final model as a Fit (:func:`_as_fit`)
-    dof = prob.N - len(full.z)
-    iv = [p for p in intervals(full, dof) if p["effect"] == CALIBRATION]
-    # a residual above noise (an unexplained discrepancy) inflates every chi2 difference: scale by
-    # chi2/dof (quasi-likelihood), as the intervals do
-    over = max(1.0, chi2_full / max(dof, 1))
-    thr = float(chi2_dist.isf(ALPHA_EFFECT / max(len(iv), 1), 1))
-    tests, significant = [], []
-    for p in iv:
-        excl = not (p["low"] <= 1.0 <= p["high"])
-        big = abs(math.log(p["value"])) >= math.log(1 + MIN_PARAMETER_CHANGE)
-        d = float("nan")
-        if big and excl:   # the refit with the parameter at nominal only where it could matter
-            held = calibration_effect(prob.ctx, fixed=[p["name"]])
-            acc = [(held, tuple(cal_vals[n] for n in held.params))] + list(accepted[1:])
-            d = fit(prob, acc, None, max_nfev=settings.max_nfev).chi2 - chi2_full
-        ok = big and excl and d / over > thr
-        tests.append({**p, "d_chi2_if_nominal": d, "overdispersion": over, "threshold": thr,
-                      "significant": bool(ok)})
+
+@dataclass
+class Node:
+    """A partial explanation: the effects in the model (fitted jointly), its chi2, and how it was reached."""
+
+    effects: list                 # [(Effect, values)]
+    chi2: float
+    fit: Fit | None = None
+    parent: "Node | None" = None
+    added: Effect | None = None
+    evidence: dict = field(default_factory=dict)
+    screened: list = field(default_factory=list)   # (bic, Effect, Fit) of every candidate screened from here
+
+    @property
+    def names(self) -> frozenset:
+        return frozenset(e.name for e, _ in self.effects)
+
+    @property
+    def k(self) -> int:
+        return sum(e.k for e, _ in self.effects)
+
+    def bic(self, lnN: float) -> float:
+        """chi2 + (every free parameter) ln N: drifts and structural effects on the same footing."""
+        return self.chi2 + self.k * lnN
+
+
+def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
+    """The cheap checks of one candidate added to ``parent`` (reasons it fails, and the evidence)."""
+    lnN = math.log(prob.N)
+    d_chi2 = parent.chi2 - f.chi2
+    analytic = float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), e.k))
+    ev = {"d_chi2": d_chi2, "d_bic": d_chi2 - e.k * lnN, "analytic_threshold": analytic,
+          "fingerprint": fp["kinds"], "scope": fp["scope"], "flagged": fp["flagged"]}
+    reasons = []
+    if ev["d_bic"] <= 0:
+        reasons.append(f"information criterion: dBIC = {ev['d_bic']:.1f} <= 0")
+    if d_chi2 <= analytic:
+        reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
+    mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
+    strong = [p for p in mine if p["strength"]]
+    if not [p for p in strong if not (p["low"] <= p["absent"] <= p["high"])]:
+        reasons.append("95% interval of the strength parameter includes 'absent'")
+    at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 1 - AT_BOUND_Z
+              or p["absent"] == p["bounds"][1] and p["z"] < AT_BOUND_Z]
+    if e.log[0] is True and strong and (strong[0]["z"] > 1 - AT_BOUND_Z or strong[0]["z"] < AT_BOUND_Z):
+        at_far = strong
+    if at_far:
+        reasons.append("implausible: strength parameter at its far bound " +
+                       ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far))
+    reasons += _form_does_not_fit(e, mine)
+    expl = _explained(prob, fp["cells"][fp["cells"]["flagged"]], f)
+    ev["explained_fraction"] = expl
+    if expl["best"] < MIN_EXPLAINED:
+        reasons.append(f"explains at most {expl['best']:.0%} of the excess chi2 of any flagged cell "
+                       f"(needs {MIN_EXPLAINED:.0%})")
+    return reasons, ev
+
+
+def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int, rejected: list, log) -> list:
+    """Children of a partial explanation: every compatible candidate screened (the model so far held at
+    its values), the best ``joint_top`` by BIC refitted jointly, and those passing the cheap checks."""
+    lnN = math.log(prob.N)
+    r = prob.r(node.effects)
+    fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects))
+    node.evidence.setdefault("fingerprint_after", {k: v for k, v in fp.items() if k != "cells"})
+    if fp["consistent_with_noise"]:
+        return []
+    pool = []
+    for e in lib:
+        if e.name in node.names:
+            continue
+        ok, why = fpmod.compatible(e, fp)
         if ok:
-            significant.append(f"parameter:{p['name']}")
-    return {"parameters": tests, "significant": significant, "threshold": thr}
+            pool.append(e)
+        else:
+            rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": why})
+    for e in pool:
+        f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+        node.screened.append((f.chi2 + (node.k + e.k) * lnN, e, f))
+        if log:
+            log(f"  depth {depth}: {sorted(node.names)} + {e.name}: chi2 {f.chi2:.1f}")
+    node.screened.sort(key=lambda t: t[0])
+    children = []
+    for _, e, f in node.screened[:settings.joint_top]:
+        if node.effects:   # jointly: the model so far free, warm-started (kept at the screen if that was better)
+            fj = fit(prob, node.effects, e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
+            f = fj if fj.chi2 <= f.chi2 else _as_fit(prob, f.effects)
+        reasons, ev = _plausible(prob, node, e, f, fp, len(pool))
+        if reasons:
+            rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name,
+                             "reason": "; ".join(reasons), "evidence": ev})
+            continue
+        children.append(Node(list(f.effects), f.chi2, f, node, e, ev))
+    return children
+
+
+def _refit(prob: Problem, effects, settings: Settings) -> Node:
+    if not effects:
+        return Node([], float(np.sum((prob.r([]) / prob.sigma) ** 2)))
+    f = fit(prob, effects, None, max_nfev=settings.max_nfev)
+    return Node(list(f.effects), f.chi2, f)
+
+
+def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -> tuple[Node, list]:
+    """Forward selection with a beam of ``settings.beam`` partial explanations per depth, then backward
+    elimination: the explanation of least BIC.  Returns it and every node kept, best first."""
+    lnN = math.log(prob.N)
+    root = _refit(prob, [], settings)
+    best, beam, kept = root, [root], [root]
+    for depth in range(1, settings.max_effects + 1):
+        children = {}
+        for node in beam:
+            for c in _expand(prob, node, lib, settings, depth, rejected, log):
+                if c.names not in children or c.chi2 < children[c.names].chi2:
+                    children[c.names] = c
+        better = sorted((c for c in children.values() if c.bic(lnN) < c.parent.bic(lnN)), key=lambda c: c.bic(lnN))
+        if not better:
+            break
+        beam = better[:settings.beam]
+        kept += beam
+        if beam[0].bic(lnN) < best.bic(lnN):
+            best = beam[0]
+        elif best.evidence.get("fingerprint_after", {}).get("consistent_with_noise"):
+            break   # the best explains all but noise and a whole depth more did not beat it
+    # backward elimination: drop any effect whose removal (the rest refitted) does not raise the BIC
+    while len(best.effects) > 1:
+        trials = [_refit(prob, [x for x in best.effects if x[0] is not e], settings) for e, _ in best.effects]
+        trial = min(trials, key=lambda n: n.bic(lnN))
+        if trial.bic(lnN) > best.bic(lnN):
+            break
+        dropped = sorted(best.names - trial.names)
+        rejected.append({"step": "backward", "effect": dropped[0],
+                         "reason": f"backward elimination: the model without it has the lower or equal BIC "
+                                   f"({trial.bic(lnN):.1f} vs {best.bic(lnN):.1f})"})
+        best = trial
+    return best, sorted(kept, key=lambda n: n.bic(lnN))
+
+
+def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list, n_pool: int) -> tuple[Node, dict]:
+    """The expensive checks of each effect of the chosen explanation, the others held in the model: its
+    removal (the rest refitted) costs more than the significance threshold (analytic Bonferroni and the
+    parametric bootstrap), the held-out part's chi2 falls with it.  A failing effect is dropped (the
+    weakest first) and the rest checked again.  Returns the confirmed node and each effect's evidence."""
+    while True:
+        evidence, failed = {}, []
+        for e, v in best.effects:
+            others = [x for x in best.effects if x[0] is not e]
+            without = _refit(prob, others, settings)
+            d_chi2 = without.chi2 - best.chi2
+            analytic = float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), e.k))
+            ho = _heldout(prob, without.effects, e, best.fit)
+            bs = (_bootstrap(prob, without.effects, e, settings, rng, fitted=tuple(v)) if settings.n_bootstrap > 0
+                  else {"max": 0.0})
+            thr = max(analytic, bs["max"])
+            ev = {"d_chi2_removed": d_chi2, "analytic_threshold": analytic, "bootstrap": bs,
+                  "significance_threshold": thr, "held_out": ho}
+            why = []
+            if d_chi2 <= thr:
+                why.append(f"removing it costs d_chi2 = {d_chi2:.1f}, not above the threshold {thr:.1f}")
+            if not ho["passed"]:
+                why.append("held-out gap did not fall")
+            evidence[e.name] = ev
+            if why:
+                failed.append((d_chi2, e, "; ".join(why)))
+        if not failed:
+            return best, evidence
+        d_chi2, e, why = min(failed, key=lambda t: t[0])
+        rejected.append({"step": "confirm", "effect": e.name, "reason": why, "evidence": evidence[e.name]})
+        best = _refit(prob, [x for x in best.effects if x[0] is not e], settings)
+
+
+def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[dict]:
+    """Other candidates that explain what ``e`` explains as well: ``e`` swapped for each (the rest of the
+    explanation kept, everything refitted) within :data:`AMBIGUITY_DBIC` of its BIC, their own strength
+    established.  With each, its gap and the measurement that would separate it from ``e``."""
+    lnN = math.log(prob.N)
+    others = [x for x in best.effects if x[0] is not e]
+    base = Node(others, float(np.sum((prob.r(others) / prob.sigma) ** 2)))
+    fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others))
+    screened = []
+    for a in lib:
+        if a.name in best.names or not fpmod.compatible(a, fp)[0]:
+            continue
+        f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+        screened.append((f.chi2 + (base.k + a.k) * lnN, a, f))
+    screened.sort(key=lambda t: t[0])
+    out = []
+    for bic_s, a, f in screened[:MAX_ALTERNATIVE_REFITS]:
+        if bic_s - best.bic(lnN) > 4 * AMBIGUITY_DBIC:
+            break
+        fj = fit(prob, others, a, max_nfev=settings.max_nfev, starts=[f.values(a.name)]) if others else f
+        behind = fj.chi2 + (base.k + a.k) * lnN - best.bic(lnN)
+        if behind > AMBIGUITY_DBIC:
+            continue
+        iv = [p for p in intervals(fj, prob.N - len(fj.z)) if p["effect"] == a.name]
+        if not any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv) or \
+                _form_does_not_fit(a, iv):
+            continue
+        levels = sorted({float(x[:-4]) for x in prob.d["amp"].unique()})
+        out.append({"effect": a.name, "d_bic_behind": float(behind),
+                    "gap": gap_summary(prob.d, prob.r(fj.effects), prob.sigma)["ratio"], "parameters": iv,
+                    "separated_by": separating_measurement(prob.ctx, best.effects, fj.effects, levels)})
+    return out
 
 
 def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, normalised: bool = False,
@@ -336,154 +591,53 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     lib = candidate_library(prob.ctx)
     if settings.candidates is not None:
         lib = [e for e in lib if e.name in set(settings.candidates)]
-    accepted: list[tuple[Effect, tuple]] = []
-    steps, rejected = [], []
-    r0 = prob.r([])
-    baseline_gap = gap_summary(prob.d, r0, prob.sigma)
-    # The baseline's uncertain parameters are refitted first and stay free in every later fit, so a
-    # candidate is judged against the best the baseline can do, not against its nominal values.
-    cal = calibration_effect(prob.ctx) if settings.calibrate else None
-    calibration = None
-    if cal is not None:
-        fc = fit(prob, [], cal, max_nfev=settings.max_nfev)
-        accepted = [(cal, fc.values(CALIBRATION))]
-        calibration = {"gap_before": baseline_gap, "gap_after": gap_summary(prob.d, prob.r(accepted), prob.sigma)}
-    chi2_cur = float(np.sum((prob.r(accepted) / prob.sigma) ** 2))
-    verdict = None
-    fps = []
+    rejected: list[dict] = []
+    baseline_gap = gap_summary(prob.d, prob.r([]), prob.sigma)
+    best, kept = _search(prob, lib, settings, rejected, log)
+    best, confirm = _confirm(prob, best, settings, rng, rejected, len(lib)) if best.effects else (best, {})
     lnN = math.log(prob.N)
-    for step in range(settings.max_effects):
-        r = prob.r(accepted)
-        fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(accepted))
-        fp_cells = fp["cells"][fp["cells"]["flagged"]]
-        fps.append({k: v for k, v in fp.items() if k != "cells"})
-        if fp["consistent_with_noise"]:
-            break
-        pool = [e for e in lib if e.name not in {a.name for a, _ in accepted}]
-        # the calibration alone may have bent the uncertain parameters towards a candidate's signature:
-        # each candidate is also screened against the nominal values, and the better screen kept
-        nominal = [(a, a.absent) if a.name == CALIBRATION else (a, v) for a, v in accepted]
-        scored = []
-        for e in pool:
-            ok, why = fpmod.compatible(e, fp)
-            if not ok:
-                rejected.append({"step": step + 1, "effect": e.name, "reason": why})
-                continue
-            f = fit(prob, accepted, e, max_nfev=settings.max_nfev, joint=False)
-            if cal is not None:
-                fn = fit(prob, nominal, e, max_nfev=settings.max_nfev, joint=False)
-                if fn.chi2 < f.chi2:
-                    f = fn
-            d_chi2 = chi2_cur - f.chi2
-            scored.append((d_chi2 - e.k * lnN, d_chi2, e, f))
-            if log:
-                log(f"  step {step + 1}: {e.name}: d_chi2 = {d_chi2:.1f}")
-        scored.sort(key=lambda s: -s[0])
-        n_cand = max(len(scored), 1)
-        if accepted:  # joint refit (accepted effects free, warm-started) of the best screened candidates
-            top = []
-            for dbic, d_chi2, e, f in scored[:settings.joint_top]:
-                # from the screened candidate with the model it was screened against (current or nominal
-                # calibration), and from the current model
-                fj = fit(prob, f.effects[:-1], e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
-                if any(not np.allclose(v, v2) for (_, v), (_, v2) in zip(f.effects[:-1], accepted)):
-                    fj2 = fit(prob, accepted, e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
-                    fj = fj2 if fj2.chi2 < fj.chi2 else fj
-                if fj.chi2 > f.chi2:
-                    fj = f
-                dc = chi2_cur - fj.chi2
-                top.append((dc - e.k * lnN, dc, e, fj))
-            scored = sorted(top, key=lambda s: -s[0]) + scored[settings.joint_top:]
-        chosen = None
-        for dbic, d_chi2, e, f in scored:
-            analytic = float(chi2_dist.isf(ALPHA_EFFECT / n_cand, e.k))
-            ev = {"d_chi2": d_chi2, "d_bic": dbic, "analytic_threshold": analytic, "fingerprint": fp["kinds"],
-                  "scope": fp["scope"], "flagged": fp["flagged"]}
-            reasons = []
-            if dbic <= 0:
-                reasons.append(f"information criterion: dBIC = {dbic:.1f} <= 0")
-            if d_chi2 <= analytic:
-                reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
-            iv = intervals(f, prob.N - len(f.z))
-            mine = [p for p in iv if p["effect"] == e.name]
-            strong = [p for p in mine if p["strength"]]
-            excl = [p for p in strong if not (p["low"] <= p["absent"] <= p["high"])]
-            if not excl:
-                reasons.append("95% interval of the strength parameter includes 'absent'")
-            at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 0.995
-                      or p["absent"] == p["bounds"][1] and p["z"] < 0.005]
-            if e.log[0] and strong and (strong[0]["z"] > 0.995 or strong[0]["z"] < 0.005):
-                at_far = strong
-            if at_far:
-                reasons.append("implausible: strength parameter at its far bound " +
-                               ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far))
-            expl = _explained(prob, fp_cells, f)
-            ev["explained_fraction"] = expl
-            if expl["best"] < MIN_EXPLAINED:
-                reasons.append(f"explains at most {expl['best']:.0%} of the excess chi2 of any flagged cell "
-                               f"(needs {MIN_EXPLAINED:.0%})")
-            if reasons:
-                rejected.append({"step": step + 1, "effect": e.name, "reason": "; ".join(reasons), "evidence": ev})
-                continue
-            ho = _heldout(prob, accepted, e, f)
-            ev["held_out"] = ho
-            if not ho["passed"]:
-                rejected.append({"step": step + 1, "effect": e.name, "reason": "held-out gap did not fall",
-                                 "evidence": ev})
-                continue
-            bs = (_bootstrap(prob, accepted, e, settings, rng, fitted=f.values(e.name)) if settings.n_bootstrap > 0
-                  else {"max": 0.0})
-            ev["bootstrap"] = bs
-            thr = max(analytic, bs["max"])
-            ev["significance_threshold"] = thr
-            if d_chi2 <= thr:
-                rejected.append({"step": step + 1, "effect": e.name,
-                                 "reason": f"d_chi2 = {d_chi2:.1f} below bootstrap-calibrated threshold {thr:.1f}",
-                                 "evidence": ev})
-                continue
-            chosen = (e, f, iv, ev)
-            break
-        if chosen is None:
-            break
-        e, f, iv, ev = chosen
-        tried = {r["effect"] for r in rejected if r["step"] == step + 1}
-        for dbic, d_chi2, e2, _ in scored:
-            if e2 is not e and e2.name not in tried:
-                rejected.append({"step": step + 1, "effect": e2.name,
-                                 "reason": f"not chosen: {e.name} explains more (dBIC {dbic:.1f} vs "
-                                           f"{ev['d_bic']:.1f})", "evidence": {"d_chi2": d_chi2, "d_bic": dbic}})
-        gb = gap_summary(prob.d, prob.r(accepted), prob.sigma)
-        accepted = [(ee, vv) for ee, vv in f.effects]
-        ra = prob.r(accepted)
-        chi2_cur = float(np.sum((ra / prob.sigma) ** 2))
-        steps.append({"effect": e.name, "description": e.description,
-                      "parameters": [p for p in iv if p["effect"] == e.name],
-                      "all_parameters": iv, "gap_before": gb, "gap_after": gap_summary(prob.d, ra, prob.sigma),
-                      "evidence": ev})
+    accepted = list(best.effects)
+    final_fit = _as_fit(prob, accepted) if accepted else None
+    iv = intervals(final_fit, prob.N - len(final_fit.z)) if final_fit is not None else []
+    # the steps, largest contribution first: the gap as the explanation's effects are added in that order
+    # (at their final values)
+    order = sorted(accepted, key=lambda x: -confirm[x[0].name]["d_chi2_removed"])
+    steps, so_far = [], []
+    for e, v in order:
+        gb = gap_summary(prob.d, prob.r(so_far), prob.sigma)
+        so_far = so_far + [(e, v)]
+        ra = prob.r(so_far)
+        ga = gap_summary(prob.d, ra, prob.sigma)
+        mine = [p for p in iv if p["effect"] == e.name]
+        partial = bool(ga["ratio"] > PARTIAL_RATIO)
+        steps.append({"effect": e.name, "description": e.description, "parameters": mine,
+                      "not_identified": [p["name"] for p in mine if not p["identified"]],
+                      "alternatives": _alternatives(prob, best, e, settings, lib),
+                      "partial": partial,
+                      "remaining": ([f"{c} {b}" for c, b in fpmod.null_check(prob.d, ra, prob.sigma)["flagged"]]
+                                    if partial else []),
+                      "gap_before": gb, "gap_after": ga, "evidence": confirm[e.name]})
         if log:
             log(f"accepted {e.name}")
-    if cal is not None:   # the final model refitted (all free), then each uncertain parameter tested
-        ff = fit(prob, accepted, None, max_nfev=settings.max_nfev)
-        if ff.chi2 < float(np.sum((prob.r(accepted) / prob.sigma) ** 2)):
-            accepted = ff.effects
-    final_fit = _as_fit(prob, accepted) if accepted else None   # values, Jacobian: intervals of the final model
-    if cal is not None:
-        calibration.update(_calibration_tests(prob, accepted, settings, final_fit))
     r_fin = prob.r(accepted)
     final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
-    named = [s["effect"] for s in steps] + (calibration["significant"] if calibration else [])
+    named = [s["effect"] for s in steps]
+    said = [step_phrase(s) for s in steps]
     if final_fp["consistent_with_noise"]:
-        verdict = " + ".join(named) if named else "none"
+        verdict = " + ".join(said) if said else "none"
     else:
-        where = ", ".join(final_fp["flagged"][:6])
-        verdict = (" + ".join(named) + "; " if named else "") + f"unexplained discrepancy at {where}"
-    return {"verdict": verdict, "effects": named, "structural_effects": [s["effect"] for s in steps],
-            "calibration": calibration,
-            "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected,
+        where = ", ".join(final_fp["flagged"][:6]) or "no single (path, band) cell: the overall chi2"
+        verdict = (" + ".join(said) + "; " if said else "") + f"unexplained discrepancy at {where}"
+    explored = [{"effects": sorted(n.names), "chi2": n.chi2, "bic": n.bic(lnN), "k": n.k} for n in kept[:12]]
+    return {"verdict": verdict, "effects": named,
+            "structural_effects": [n for n in named if not n.startswith("parameter:")],
+            "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected, "explored": explored,
+            "criterion": {"name": "BIC", "n_points": prob.N, "bic_final": best.bic(lnN),
+                          "bic_baseline": _refit(prob, [], settings).bic(lnN),
+                          "free_parameters": best.k, "beam": settings.beam},
             "final_gap": gap_summary(prob.d, r_fin, prob.sigma), "noise": prob.noise.to_dict(),
-            "final_parameters": intervals(final_fit, prob.N) if final_fit is not None else [],
+            "final_parameters": iv,
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
-            "fingerprints": fps, "peaks_baseline": peak_errors(prob.d, prob.H([])),
-            "peaks_final": peak_errors(prob.d, prob.H(accepted)),
+            "peaks_baseline": peak_errors(prob.d, prob.H([])), "peaks_final": peak_errors(prob.d, prob.H(accepted)),
             "occupant": occupant, "n_points": prob.N, "runtime_s": time.perf_counter() - t0,
             "_problem": prob, "_accepted": accepted}

@@ -12,6 +12,15 @@ the report's figures.
 
 from __future__ import annotations
 
+# The paths the ETL measures per rig mode (pipeline.stages.transmissibility names them so; a test checks
+# that the two agree): what a characterisation can give, and where the workflow looks for the measurement
+# that would separate two explanations.
+_ANGULAR = lambda a: (f"floor_{a}/pad_{a}", f"seat_{a}/pad_{a}", f"seat_{a}/floor_{a}",  # noqa: E731
+                      f"floor/pad_{a}", f"seat/floor_{a}")
+MEASURED_PATHS = {"heave": ("floor/pad", "seat/pad", "seat/floor"), "pitch": _ANGULAR("pitch"),
+                  "roll": _ANGULAR("roll"), "pitch-roll": _ANGULAR("pitch") + _ANGULAR("roll")}
+
+
 def resolve_path(path: str, mode: str, outputs) -> tuple[str, str]:
     """(model output, reference) for a measured path ``'num/den'`` in ``mode``, given the model's ``outputs``.
 

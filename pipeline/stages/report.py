@@ -546,6 +546,8 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
 
 def discrepancy_section(reports_dir: Path) -> list[str]:
     """The HTML parts of the discrepancy section from ``reports/discrepancy/effects.json`` ([] if absent)."""
+    from pipeline.discrepancy.report import alternative_text, parameter_text
+
     path = Path(reports_dir) / EFFECTS
     if not path.exists():
         return []
@@ -556,9 +558,12 @@ def discrepancy_section(reports_dir: Path) -> list[str]:
     bg, fg, noise = doc["baseline_gap"], doc["final_gap"], doc["noise"]
     parts = [H.paragraph(
         "The integrated 10-DOF model (Table 7.1) against the measured characterisation (ballast on the seat): "
-        "gap = RMS of ln(|H_measured| / |H_model|) over all points. The baseline's uncertain parameters (tyre "
-        "stiffness, strut damping, seat) are refitted in every fit; candidate effects are accepted only past a "
-        "bootstrap-calibrated threshold, an information criterion and a held-out test (pipeline.discrepancy)."),
+        "gap = RMS of ln(|H_measured| / |H_model|) over all points. Structural effects and drifts of nominal "
+        "parameters compete on one information criterion (BIC, every free parameter counted), searched with a "
+        "beam of partial explanations and backward elimination; each accepted effect passed a "
+        "bootstrap-calibrated significance threshold and a held-out test (pipeline.discrepancy). A parameter is "
+        "identified when its 95 % interval spans at most half its plausible range; alternatives within the "
+        "stated BIC margin are indistinguishable on these data."),
         H.key_values([("verdict", doc["verdict"]), ("noise level (ln units, " + str(noise["method"]) + ")",
                                                      f"{noise['level']:.4f}"),
                       ("gap, baseline", f"{bg['gap']:.4f} ({bg['ratio']:.1f} x noise)"),
@@ -566,23 +571,16 @@ def discrepancy_section(reports_dir: Path) -> list[str]:
                       ("points", doc.get("n_points")), ("runtime (s)", f"{doc.get('runtime_s', 0):.0f}")],
                      id_prefix="discrepancy")]
     rows = []
-    cal = doc.get("calibration")
-    if cal:
-        rows.append({"step": 0, "effect": "calibration (uncertain parameters refitted)", "parameters": "",
-                     "gap_before": cal["gap_before"]["gap"], "gap_after": cal["gap_after"]["gap"]})
     for i, st in enumerate(doc.get("steps", []), 1):
-        ps = "; ".join(f"{p['name']} = {p['value']:.4g} [{p['low']:.4g}, {p['high']:.4g}] {p['unit']}"
-                       for p in st["parameters"])
+        ps = "; ".join(parameter_text(p) for p in st["parameters"])
+        alts = "; ".join(alternative_text(a) for a in st.get("alternatives", []))
         rows.append({"step": i, "effect": st["effect"], "parameters": ps,
-                     "gap_before": st["gap_before"]["gap"], "gap_after": st["gap_after"]["gap"]})
+                     "gap_before": st["gap_before"]["gap"], "gap_after": st["gap_after"]["gap"],
+                     "indistinguishable alternatives": alts or "none",
+                     "partial": (f"yes: {', '.join(st.get('remaining', [])[:4])}" if st.get("partial") else "no")})
     if rows:
-        parts.append(H.table(pd.DataFrame(rows), digits=4, caption="accepted steps, 95 % intervals"))
-    if cal and cal.get("parameters"):
-        cp = pd.DataFrame([{"parameter": p["name"], "x_nominal": p["value"], "ci95_low": p["low"],
-                            "ci95_high": p["high"], "d_chi2_if_nominal": p["d_chi2_if_nominal"],
-                            "significant": p["significant"]} for p in cal["parameters"]])
-        parts.append(H.table(cp, digits=4, flag="significant",
-                             caption="the baseline's uncertain parameters in the final model (x nominal)"))
+        parts.append(H.table(pd.DataFrame(rows), digits=4,
+                             caption="accepted effects, largest contribution first, with 95 % intervals"))
     parts.append(H.paragraph(f"{len(doc.get('rejected', []))} candidate evaluations rejected, each with its reason, "
                              f"in {EFFECTS}."))
     for f in doc.get("files", []):

@@ -1,84 +1,154 @@
-"""Running the workflow on a suite of hidden-effect cases and scoring it (test and bench support)."""
+"""The workflow on draws from the independent reference car, scored (test and bench support).
+
+A draw (:func:`refcar.draw_suite`) hides one or two effects of the reference car's classes, in one
+of several structural variants, or none (nulls), or a sensor artefact (negative controls).  The
+judge maps each reference-car class to the candidate names that are that class (:data:`FAMILIES`);
+the workflow's answer is
+
+- ``exact`` when every hidden effect is named (one name of its family at least) and nothing else is;
+- ``alternative`` when not exact, but every hidden effect is named or among the alternatives a step
+  states as indistinguishable;
+- ``wrong`` when something else is named, ``missed`` when nothing is named for a hidden effect and
+  the residual is called noise, ``unexplained`` when nothing is named but a discrepancy is said to remain.
+
+Nulls must get ``none``; negative controls must get no name.  The confusion matrix is printed by
+class and by variant.
+"""
 
 from __future__ import annotations
+
+import math
+import time
+from functools import partial
 
 import numpy as np
 import pandas as pd
 
-def run_case(case: dict, n_bootstrap: int = 9) -> dict:
-    """Run the workflow on one suite case: truth, named effect, gap ratios, runtime."""
-    import time
+from pipeline.discrepancy.select import Settings, run
+from pipeline.parallel import map_items
 
-    from pipeline.discrepancy.select import Settings, run
+from . import refcar
 
-    from .synthetic import case_table
+STRUCTURAL = {"seat": {"seat_cushion_mode"}, "powertrain": {"powertrain_mode"}, "tyre_damping": {"tyre_damping"},
+              "top_mount": {"top_mount_stiffness"}, "friction": {"suspension_friction"}}
+# a drift of a nominal parameter: the candidate names that scale it (both axles, one axle, or the
+# calibration's scale and front/rear balance)
+DRIFTS = {
+    "damping": {"parameter:damping", "parameter:damping_front_rear", "parameter:front_damping",
+                "parameter:rear_damping"},
+    "suspension_stiffness": {"parameter:front_suspension_stiffness", "parameter:rear_suspension_stiffness",
+                             "parameter:suspension_stiffness"},
+    "tyre_stiffness": {"parameter:tyre_stiffness", "parameter:tyre_stiffness_front_rear",
+                       "parameter:front_tyre_stiffness", "parameter:rear_tyre_stiffness"},
+    "unsprung_mass": {"parameter:front_unsprung_mass", "parameter:rear_unsprung_mass"},
+    "pitch_inertia": {"parameter:pitch_inertia"},
+    "roll_inertia": {"parameter:roll_inertia"},
+    "sprung_mass": {"parameter:sprung_mass"},
+    "rear_roll_stiffness": {"parameter:rear_roll_stiffness"},
+}
 
+
+def family(hidden) -> set[str]:
+    """The candidate names that are this hidden effect."""
+    return set(DRIFTS[hidden.variant]) if hidden.cls == "drift" else set(STRUCTURAL[hidden.cls])
+
+
+def truth_label(hidden) -> str:
+    return f"{hidden.cls}/{hidden.variant}"
+
+
+def judge(case, named: list[str], alternatives: list[str], consistent: bool) -> str:
+    """``exact`` | ``alternative`` | ``wrong`` | ``missed`` | ``unexplained`` (see the module doc);
+    nulls and negative controls: ``none`` | ``unexplained`` | ``named``."""
+    named_set = set(named)
+    if not case.effects:
+        return "named" if named_set else ("none" if consistent else "unexplained")
+    fams = [family(h) for h in case.effects]
+    extra = named_set - set().union(*fams)
+    hit = [bool(f & named_set) for f in fams]
+    if all(hit) and not extra:
+        return "exact"
+    if all(h or (f & set(alternatives)) for h, f in zip(hit, fams)) and not extra:
+        return "alternative"
+    if named_set:
+        return "wrong"
+    return "missed" if consistent else "unexplained"
+
+
+def run_case(case, n_bootstrap: int = 5) -> dict:
+    """Draw's table, the workflow on it, the judged answer, gaps and runtime."""
     t0 = time.perf_counter()
-    tab = case_table(case)
+    table = refcar.measured_table(case)
     t1 = time.perf_counter()
+    out = {"label": case.label, "kind": case.kind, "truth": [truth_label(h) for h in case.effects],
+           "classes": sorted({h.cls for h in case.effects}), "n_points": len(table), "generate_s": t1 - t0}
     try:
-        res = run(tab, "ballast:51", Settings(n_bootstrap=n_bootstrap, seed=case["seed"] % 1000))
-    except Exception as e:  # counted, never hidden: the confusion matrix has an 'error' column
-        return {"truth": case["truth"], "values": list(case["values"]), "named": "error", "all": [],
-                "verdict": f"error: {e}", "baseline_ratio": float("nan"), "ratio_after_first": float("nan"),
-                "final_ratio": float("nan"), "generate_s": t1 - t0, "run_s": time.perf_counter() - t1}
-    # strict: every name the workflow gives counts (a spurious extra one is a wrong answer)
-    named = " + ".join(res["effects"]) if res["effects"] else \
-        ("none" if res["final_fingerprint"]["consistent_with_noise"] else "unexplained")
-    first = res["steps"][0]["gap_after"]["ratio"] if res["steps"] else res["baseline_gap"]["ratio"]
-    return {"truth": case["truth"], "values": list(case["values"]), "named": named, "all": res["effects"],
-            "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
-            "ratio_after_first": first, "final_ratio": res["final_gap"]["ratio"],
-            "generate_s": t1 - t0, "run_s": time.perf_counter() - t1}
+        res = run(table, case.occupant, Settings(n_bootstrap=n_bootstrap, seed=case.seed % 1000))
+    except Exception as e:  # counted, never hidden: the matrix has an 'error' column
+        return {**out, "outcome": "error", "named": [], "alternatives": [], "verdict": f"error: {e!r}",
+                "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "run_s": time.perf_counter() - t1}
+    alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
+    consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
+    return {**out, "outcome": judge(case, res["effects"], alts, consistent), "named": list(res["effects"]),
+            "alternatives": alts, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
+            "final_ratio": res["final_gap"]["ratio"],
+            "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
+            "run_s": time.perf_counter() - t1}
 
 
-def run_suite(cases, jobs: int = 2, n_bootstrap: int = 9) -> list[dict]:
-    from functools import partial
-
-    from pipeline.parallel import map_items
-
-    return list(map_items(partial(run_case, n_bootstrap=n_bootstrap), cases, jobs=jobs, desc="hidden-effect cases"))
+def run_suite(cases, jobs: int = 2, n_bootstrap: int = 5) -> list[dict]:
+    return list(map_items(partial(run_case, n_bootstrap=n_bootstrap), cases, jobs=jobs, desc="reference-car draws"))
 
 
-def confusion(results: list[dict]) -> dict:
-    """Confusion matrix (truth x named) and the headline rates."""
-    truths = sorted({r["truth"] for r in results})
-    names = sorted({r["named"] for r in results} | {"none", "unexplained"})
-    M = pd.DataFrame(0, index=truths, columns=names)
+def _row(r: dict, by: str) -> str:
+    if r["kind"] != "effect":
+        return r["kind"]
+    if by == "class":
+        return " + ".join(r["classes"])
+    return " + ".join(r["truth"])
+
+
+def confusion(results: list[dict], by: str = "class") -> pd.DataFrame:
+    """Counts of outcomes (columns) per hidden truth (rows: class, or class/variant with ``by='variant'``)."""
+    cols = ["exact", "alternative", "wrong", "missed", "unexplained", "none", "named", "error"]
+    M = pd.DataFrame(0, index=sorted({_row(r, by) for r in results}), columns=cols)
     for r in results:
-        M.loc[r["truth"], r["named"]] += 1
-    eff = [r for r in results if r["truth"] not in ("none", "negative_control")]
-    nul = [r for r in results if r["truth"] == "none"]
-    neg = [r for r in results if r["truth"] == "negative_control"]
-    ok = [r for r in eff if r["named"] == r["truth"]]
-    return {"matrix": M,
-            "correct_rate": len(ok) / len(eff) if eff else float("nan"),
-            "null_none_rate": sum(r["named"] == "none" for r in nul) / len(nul) if nul else float("nan"),
-            "negative_not_named_rate": (sum(r["named"] in ("none", "unexplained") for r in neg) / len(neg)
-                                        if neg else float("nan")),
-            "gap_ratio_after_fix_max": max((r["final_ratio"] for r in ok), default=float("nan")),
-            "gap_ratio_after_first_max": max((r["ratio_after_first"] for r in ok), default=float("nan")),
-            "gap_within_1p5_rate": (sum(r["final_ratio"] <= 1.5 for r in ok) / len(ok)) if ok else float("nan")}
+        M.loc[_row(r, by), r["outcome"]] += 1
+    return M.loc[:, (M != 0).any() | M.columns.isin(["exact", "none"])]
 
 
-def confusion_text(results: list[dict]) -> str:
-    c = confusion(results)
-    M = c["matrix"].copy()
-    M.columns = [s.replace("parameter:", "p:") for s in M.columns]
-    M.index = [s.replace("parameter:", "p:") for s in M.index]
-    lines = ["confusion matrix (rows: hidden truth, columns: first named effect)", M.to_string(),
-             f"correct name: {c['correct_rate']:.1%} of effect cases (target >= 90%)",
-             f"'none' on nulls: {c['null_none_rate']:.1%} (target >= 95%)",
-             f"negative controls not given a name: {c['negative_not_named_rate']:.1%}",
-             f"gap after fix / noise, correctly named cases: max {c['gap_ratio_after_fix_max']:.2f} "
-             f"(within 1.5: {c['gap_within_1p5_rate']:.1%}; target 1.5)"]
-    wrong = [r for r in results if r["named"] != r["truth"] and not
-             (r["truth"] == "negative_control" and r["named"] in ("none", "unexplained"))]
-    for r in wrong:
-        lines.append(f"  miss: truth {r['truth']} {np.round(r['values'], 4).tolist()} -> {r['verdict']}")
+def rates(results: list[dict]) -> dict:
+    """The issue's headline rates on the suite."""
+    eff = [r for r in results if r["kind"] == "effect"]
+    nul = [r for r in results if r["kind"] == "null"]
+    neg = [r for r in results if r["kind"] == "negative_control"]
+    exact = [r for r in eff if r["outcome"] == "exact"]
+    frac = lambda xs, n: len(xs) / len(n) if n else math.nan  # noqa: E731
+    return {"n": len(results), "effect_cases": len(eff), "nulls": len(nul), "negative_controls": len(neg),
+            "exact_rate": frac(exact, eff),
+            "truth_or_alternative_rate": frac([r for r in eff if r["outcome"] in ("exact", "alternative")], eff),
+            "null_none_rate": frac([r for r in nul if r["outcome"] == "none"], nul),
+            "negative_unnamed_rate": frac([r for r in neg if r["outcome"] != "named"], neg),
+            "gap_within_1p5_rate": frac([r for r in exact if r["final_ratio"] <= 1.5], exact),
+            "errors": sum(r["outcome"] == "error" for r in results),
+            "run_s_mean": float(np.mean([r["run_s"] for r in results])) if results else math.nan,
+            "run_s_max": float(np.max([r["run_s"] for r in results])) if results else math.nan}
+
+
+TARGETS = {"exact_rate": 0.90, "truth_or_alternative_rate": 0.97, "null_none_rate": 0.95,
+           "negative_unnamed_rate": 1.0, "gap_within_1p5_rate": 0.90}
+
+
+def report_text(results: list[dict]) -> str:
+    rt = rates(results)
+    lines = [f"{rt['n']} draws from the independent reference car: {rt['effect_cases']} with hidden effects, "
+             f"{rt['nulls']} nulls, {rt['negative_controls']} negative controls; workflow "
+             f"{rt['run_s_mean']:.1f} s per draw (max {rt['run_s_max']:.1f} s)",
+             "by class:", confusion(results, "class").to_string(), "by variant:", confusion(results, "variant").to_string()]
+    for k, target in TARGETS.items():
+        lines.append(f"{k}: {rt[k]:.1%} (target >= {target:.0%})")
+    lines.append(f"errors: {rt['errors']}")
     for r in results:
-        if r["named"] == r["truth"] and r["truth"] != "none" and not r["final_ratio"] <= 1.5:
-            lines.append(f"  gap above 1.5 x noise: truth {r['truth']} {np.round(r['values'], 4).tolist()}: "
-                         f"final {r['final_ratio']:.2f} x noise (after first step {r['ratio_after_first']:.2f}); "
-                         f"{r['verdict'][:120]}")
+        if r["outcome"] not in ("exact", "none"):
+            lines.append(f"  {r['outcome']}: {r['label']} -> {r['verdict'][:300]}")
     return "\n".join(lines)

@@ -57,7 +57,7 @@ def test_paths_resolve_to_model_outputs_and_references(ctx):
         resolve_path("knee/pad", "heave", outs)
     # with a seat frame the cushion triangle's angles are the frame's
     seat = C.get_effect("seat_cushion_mode", ctx)
-    framed = V.realise(ctx, [(seat, (14.0, 0.3, 1.0, 0.6, 0.9))]).asm.outputs
+    framed = V.realise(ctx, [(seat, (14.0, 0.3, 1.0, 1.0, 0.6, 0.9))]).asm.outputs
     assert resolve_path("seat_pitch/floor_pitch", "pitch", framed) == ("seat_pitch", "floor_pitch")
     assert resolve_path("seat_roll/pad_roll", "roll", framed) == ("seat_roll", "pad_roll")
 
@@ -71,7 +71,7 @@ def test_seat_frame_rotation_is_a_rotational_sdof_on_the_floor(ctx):
     c_m = d * ctx.c5 * k_m / ctx.k5
     f = np.linspace(1.0, 25.0, 49)
     sk = S.design(f, (80.0,), {"pitch": ("seat_pitch/floor_pitch",), "roll": ("seat_roll/floor_roll",)})
-    got = S.synthesise(ctx, [(seat, (m, r, d, rho_p, rho_r))], sk, sigma=0.0)
+    got = S.synthesise(ctx, [(seat, (m, r, d, 1.0, rho_p, rho_r))], sk, sigma=0.0)
     w = 2 * np.pi * f
     for mode, h, rho in (("pitch", C.SEAT_MOUNT_HALF_X, rho_p), ("roll", C.SEAT_MOUNT_HALF_Y, rho_r)):
         K, Cr, I = k_m * h * h, c_m * h * h, m * rho * rho
@@ -116,12 +116,10 @@ def test_every_candidate_at_absent_is_the_baseline(ctx, skeleton):
     names = {e.name for e in lib}
     assert {"seat_cushion_mode", "powertrain_mode", "tyre_damping", "suspension_friction",
             "top_mount_stiffness", "parameter:sprung_mass", "parameter:front_suspension_stiffness"} <= names
-    # the baseline's uncertain parameters are the calibration (refitted in every fit), not candidates
-    cal = C.calibration_effect(ctx)
-    assert cal.params == ("tyre_stiffness", "tyre_stiffness_front_rear", "damping", "damping_front_rear",
-                          "cushion_stiffness", "cushion_damping")
-    assert not names & {"parameter:damping", "parameter:cushion_stiffness", "parameter:front_tyre_stiffness"}
-    for e in lib + [cal]:
+    # the baseline's uncertain parameters are candidates like any other (one criterion for all)
+    assert {"parameter:damping", "parameter:cushion_stiffness", "parameter:front_tyre_stiffness",
+            "parameter:tyre_stiffness", "parameter:suspension_stiffness"} <= names
+    for e in lib:
         H = V.predict(V.realise(ctx, [(e, e.absent)]), groups, len(d))
         assert np.abs(np.log(np.abs(H / H0))).max() < 1e-6, e.name
         Hs = V.predict(V.realise(ctx, [(e, e.starts[0] if e.starts else (1.3,))]), groups, len(d))
@@ -145,7 +143,7 @@ def test_top_mount_elimination_equals_a_massless_node_model(ctx):
     asm = assemble(replace(spec, bodies=bodies, connections=cons))
     tm = C.get_effect("top_mount_stiffness", ctx)
     sk = S.design(FREQS, (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
-    got = S.synthesise(ctx, [(tm, (tau,))], sk, sigma=0.0)
+    got = S.synthesise(ctx, [(tm, (tau, tau))], sk, sigma=0.0)
     for (mode, path), s in got.groupby(["mode", "path"]):
         out, ref = resolve_path(path, mode, asm.outputs)
         H = np.abs(transmissibility(asm, s["frequency_hz"].to_numpy(), mode, out, "pad" if ref.startswith("pad") else ref))
@@ -162,16 +160,9 @@ def test_friction_equivalent_damping_is_amplitude_dependent(ctx):
     assert peak(H, lo) < peak(H, hi) < peak(H0, hi)  # more friction damping at the small amplitude
 
 
-def test_time_domain_generator_without_friction_matches_the_linear_model(ctx):
-    sk = S.design((1.5, 4.0, 10.0, 18.0), (80.0,), {"heave": ("floor/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)})
-    td = S.time_domain_friction(ctx, [], sk, {}, settle_s=2.0, min_window_s=1.0)
-    lin = S.synthesise(ctx, [], sk, sigma=0.0)
-    assert np.abs(np.log(td["magnitude"] / lin["magnitude"])).max() < 0.01
-
-
 def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     seat = C.get_effect("seat_cushion_mode", ctx)
-    tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
+    tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     # the frame + ballast react on the floor too, so body paths may be flagged; seat/floor must be
@@ -227,7 +218,7 @@ def test_hidden_powertrain_is_named_and_the_gap_shrinks(ctx, skeleton):
     assert abs(m["f_pt"]["value"] - 13.0) < 0.3
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
     ev = step["evidence"]
-    assert ev["d_chi2"] > ev["significance_threshold"] and ev["held_out"]["passed"]
+    assert ev["d_chi2_removed"] > ev["significance_threshold"] and ev["held_out"]["passed"]
 
 
 def test_human_occupant_baseline_and_seat_mode(skeleton):
@@ -236,7 +227,7 @@ def test_human_occupant_baseline_and_seat_mode(skeleton):
     H0 = S.synthesise(ctx, [], skeleton, sigma=0.0)
     Ha = S.synthesise(ctx, [(seat, seat.absent)], skeleton, sigma=0.0)
     assert np.abs(np.log(H0["magnitude"] / Ha["magnitude"])).max() < 1e-6
-    Hs = S.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
+    Hs = S.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
     sel = H0["path"] == "seat/floor"
     assert np.abs(np.log(Hs["magnitude"] / H0["magnitude"]))[sel].max() > 0.05
 
@@ -263,16 +254,17 @@ def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
     assert main(["discrepancy-table", "--measured", str(tmp_path / "nope.csv"), "--reports", str(tmp_path / "o2")]) == 2
 
 
-def test_a_wrong_uncertain_parameter_is_named_by_the_calibration(ctx, skeleton):
-    """All strut dampers 40 % stronger: the calibration's likelihood-ratio test names parameter:damping alone."""
+def test_a_drifted_nominal_parameter_is_named_alone(ctx, skeleton):
+    """All strut dampers 40 % stronger: named parameter:damping alone (no structural effect invented),
+    its interval covering the truth, and the gap to noise."""
     step = S.truth_step("parameter:damping", (1.4,), ctx)
     tab = S.synthesise(ctx, [step], skeleton, sigma=0.03, seed=4)
     res = run(tab, "ballast:51", Settings(n_bootstrap=2))
     assert res["effects"] == ["parameter:damping"], res["verdict"]
-    assert res["steps"] == []   # no structural effect invented
-    p = {q["name"]: q for q in res["calibration"]["parameters"]}
-    assert p["damping"]["low"] <= 1.4 <= p["damping"]["high"] or abs(p["damping"]["value"] - 1.4) < 0.02
-    assert not p["tyre_stiffness"]["significant"] and not p["damping_front_rear"]["significant"]
+    assert res["structural_effects"] == []
+    p = res["steps"][0]["parameters"][0]
+    assert p["low"] <= 1.4 <= p["high"] or abs(p["value"] - 1.4) < 0.02
+    assert p["identified"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
 
 

@@ -360,3 +360,13 @@ def test_metrics_gathers_extracts_rows_and_recomputes_when_settings_change(toy_c
     gone.unlink()
     assert main(["extract", "--raw", str(toy_copy), "--out", str(tmp_path), "--jobs", "2"]) == 0
     assert len(list((tmp_path / "signals").glob(CACHE_GLOB))) == len(runs) - 1
+
+
+def test_the_etls_paths_are_the_measured_paths_the_models_know():
+    """pipeline.dynamics.paths.MEASURED_PATHS (where the discrepancy workflow looks for a separating
+    measurement) names exactly what the transmissibility stage measures in each mode."""
+    from pipeline.dynamics.paths import MEASURED_PATHS
+    from pipeline.stages.transmissibility import PATHS, path_name
+
+    etl = {m: tuple(path_name(o, i) for o, i in p) for m, p in PATHS.items() if p}
+    assert etl == MEASURED_PATHS
