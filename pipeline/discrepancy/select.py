@@ -59,8 +59,9 @@ IDENTIFIED_WIDTH = 0.5
 # (a BIC difference below 6 is not "strong" evidence: Kass & Raftery 1995, J. Am. Stat. Assoc. 90, 773).
 AMBIGUITY_DBIC = 6.0
 SCREEN_STARTS = 2   # a screen runs least squares from the 2 best of a candidate's start points
-MAX_ALTERNATIVE_REFITS = 4   # per step: the closest screened candidates refitted to test them as alternatives
-PARTIAL_RATIO = 2.0   # a step after which the gap stays above this many times the noise is partial
+MAX_ALTERNATIVE_REFITS = 4
+MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by more forward search)   # per step: the closest screened candidates refitted to test them as alternatives
+PARTIAL_RATIO = 2.0   # an explanation after which the gap stays above this many times the noise is partial
 AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
 CONSTRAINED_SE_Z = 0.25  # ... and the data push it there when its standard error (same coordinates) is below this
 
@@ -103,6 +104,7 @@ class Problem:
         base = realise(self.ctx, [])
         self.groups = make_groups(self.d, base.asm.outputs)
         self.friction_starts = FrictionStarts()   # the friction solver's warm starts: this problem's only
+        self.swap_cache: dict = {}
         self.lnm = np.log(self.d["magnitude"].to_numpy())
         self.N = len(self.d)
         self.H_base = predict(base, self.groups, self.N, self.friction_starts)
@@ -453,7 +455,11 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
         else:
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": why})
     for e in pool:
-        f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+        try:
+            f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+        except RuntimeError as err:   # no start converged: this candidate gives no fit here, said, not fatal
+            rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": str(err)})
+            continue
         node.screened.append((f.chi2 + (node.k + e.k) * lnN, e, f))
         if log:
             log(f"  depth {depth}: {sorted(node.names)} + {e.name}: chi2 {f.chi2:.1f}")
@@ -479,15 +485,18 @@ def _refit(prob: Problem, effects, settings: Settings) -> Node:
     return Node(list(f.effects), f.chi2, f)
 
 
-def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -> tuple[Node, list]:
-    """Forward selection with a beam of ``settings.beam`` partial explanations per depth, then backward
-    elimination: the explanation of least BIC.  Returns it and every node kept, best first."""
+def _forward(prob: Problem, lib: list, settings: Settings, rejected: list, log, start: list) -> tuple[Node, list]:
+    """Forward selection from the partial explanations ``start`` with a beam of ``settings.beam`` per depth:
+    the explanation of least BIC, and every node kept."""
     lnN = math.log(prob.N)
-    root = _refit(prob, [], settings)
-    best, beam, kept = root, [root], [root]
+    beam = list(start)
+    best = min(beam, key=lambda n: n.bic(lnN))
+    kept = list(beam)
     for depth in range(1, settings.max_effects + 1):
         children = {}
         for node in beam:
+            if len(node.effects) >= settings.max_effects:
+                continue
             for c in _expand(prob, node, lib, settings, depth, rejected, log):
                 if c.names not in children or c.chi2 < children[c.names].chi2:
                     children[c.names] = c
@@ -500,7 +509,12 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
             best = beam[0]
         elif best.evidence.get("fingerprint_after", {}).get("consistent_with_noise"):
             break   # the best explains all but noise and a whole depth more did not beat it
-    # backward elimination: drop any effect whose removal (the rest refitted) does not raise the BIC
+    return best, kept
+
+
+def _backward(prob: Problem, best: Node, settings: Settings, rejected: list) -> Node:
+    """Drop any effect whose removal (the rest refitted) does not raise the BIC, one at a time."""
+    lnN = math.log(prob.N)
     while len(best.effects) > 1:
         trials = [_refit(prob, [x for x in best.effects if x[0] is not e], settings) for e, _ in best.effects]
         trial = min(trials, key=lambda n: n.bic(lnN))
@@ -511,6 +525,35 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
                          "reason": f"backward elimination: the model without it has the lower or equal BIC "
                                    f"({trial.bic(lnN):.1f} vs {best.bic(lnN):.1f})"})
         best = trial
+    return best
+
+
+def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -> tuple[Node, list]:
+    """The explanation of least BIC (see the module doc), and every partial explanation kept, best first.
+
+    The drifts of nominal parameters are searched on their own first and their best explanation joins
+    the empty model as a start of the full search: a baseline far off in a nominal value (the printed
+    tyre stiffness of a radial tyre is about twice too stiff) hides every structural effect from a
+    screen against it.  After backward elimination each effect is tried swapped for every other
+    candidate (:func:`_swaps`); a swap that lowers the BIC is taken and the search goes on from it."""
+    lnN = math.log(prob.N)
+    root = _refit(prob, [], settings)
+    drifts = [e for e in lib if e.name.startswith("parameter:")]
+    d_best, kept = _forward(prob, drifts, settings, rejected, log, [root]) if drifts else (root, [root])
+    start = [root] + ([d_best] if d_best is not root else [])
+    best, more = _forward(prob, lib, settings, rejected, log, start)
+    kept += more
+    best = _backward(prob, best, settings, rejected)
+    for _ in range(MAX_SWAP_ROUNDS):
+        swaps = [(b, e, node) for e, _ in best.effects for b, a, node in _swaps(prob, best, e, settings, lib) if b < -1.0]
+        if not swaps:
+            break
+        behind, e, node = min(swaps, key=lambda t: t[0])
+        rejected.append({"step": "swap", "effect": e.name,
+                         "reason": f"swapped for {node.added.name}: BIC lower by {-behind:.1f}"})
+        best, more = _forward(prob, lib, settings, rejected, log, [node])
+        kept += more
+        best = _backward(prob, best, settings, rejected)
     return best, sorted(kept, key=lambda n: n.bic(lnN))
 
 
@@ -547,37 +590,57 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
         best = _refit(prob, [x for x in best.effects if x[0] is not e], settings)
 
 
-def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[dict]:
-    """Other candidates that explain what ``e`` explains as well: ``e`` swapped for each (the rest of the
-    explanation kept, everything refitted) within :data:`AMBIGUITY_DBIC` of its BIC, their own strength
-    established.  With each, its gap and the measurement that would separate it from ``e``."""
+def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[tuple]:
+    """``e`` swapped for each other compatible candidate (the rest of the explanation kept): every candidate
+    screened with the rest held, the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  Returns
+    (BIC behind the explanation, candidate, its node), behind < 0 meaning the swap is better.  Cached on the
+    problem (the search's last round and the report's alternatives ask the same)."""
+    key = (tuple((x.name, tuple(np.round(v, 9))) for x, v in best.effects), e.name)
+    if key in prob.swap_cache:
+        return prob.swap_cache[key]
     lnN = math.log(prob.N)
     others = [x for x in best.effects if x[0] is not e]
-    base = Node(others, float(np.sum((prob.r(others) / prob.sigma) ** 2)))
+    k_others = sum(x[0].k for x in others)
     fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others))
     screened = []
     for a in lib:
         if a.name in best.names or not fpmod.compatible(a, fp)[0]:
             continue
-        f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
-        screened.append((f.chi2 + (base.k + a.k) * lnN, a, f))
+        try:
+            f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+        except RuntimeError:   # no start converged: no swap with this candidate
+            continue
+        screened.append((f.chi2 + (k_others + a.k) * lnN, a, f))
     screened.sort(key=lambda t: t[0])
     out = []
     for bic_s, a, f in screened[:MAX_ALTERNATIVE_REFITS]:
         if bic_s - best.bic(lnN) > 4 * AMBIGUITY_DBIC:
             break
         fj = fit(prob, others, a, max_nfev=settings.max_nfev, starts=[f.values(a.name)]) if others else f
-        behind = fj.chi2 + (base.k + a.k) * lnN - best.bic(lnN)
+        if fj.chi2 > f.chi2:
+            fj = _as_fit(prob, f.effects)
+        node = Node(list(fj.effects), fj.chi2, fj, None, a)
+        out.append((node.bic(lnN) - best.bic(lnN), a, node))
+    prob.swap_cache[key] = out
+    return out
+
+
+def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[dict]:
+    """Other candidates that explain what ``e`` explains as well (:func:`_swaps` within
+    :data:`AMBIGUITY_DBIC` of the explanation's BIC), their own strength established and their form
+    fitting; with each, its gap and the measurement that would separate it from ``e``."""
+    out = []
+    levels = sorted({float(x[:-4]) for x in prob.d["amp"].unique()})
+    for behind, a, node in _swaps(prob, best, e, settings, lib):
         if behind > AMBIGUITY_DBIC:
             continue
-        iv = [p for p in intervals(fj, prob.N - len(fj.z)) if p["effect"] == a.name]
+        iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
         if not any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv) or \
                 _form_does_not_fit(a, iv):
             continue
-        levels = sorted({float(x[:-4]) for x in prob.d["amp"].unique()})
         out.append({"effect": a.name, "d_bic_behind": float(behind),
-                    "gap": gap_summary(prob.d, prob.r(fj.effects), prob.sigma)["ratio"], "parameters": iv,
-                    "separated_by": separating_measurement(prob.ctx, best.effects, fj.effects, levels)})
+                    "gap": gap_summary(prob.d, prob.r(node.effects), prob.sigma)["ratio"], "parameters": iv,
+                    "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, levels)})
     return out
 
 
@@ -602,25 +665,27 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     # the steps, largest contribution first: the gap as the explanation's effects are added in that order
     # (at their final values)
     order = sorted(accepted, key=lambda x: -confirm[x[0].name]["d_chi2_removed"])
+    r_fin = prob.r(accepted)
+    final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
+    final_gap = gap_summary(prob.d, r_fin, prob.sigma)
+    # the explanation is partial when the gap stays above PARTIAL_RATIO x noise with all its effects in;
+    # its last step (the smallest contribution) then says so, with where the gap remains
+    partial = bool(accepted) and final_gap["ratio"] > PARTIAL_RATIO
     steps, so_far = [], []
-    for e, v in order:
+    for i, (e, v) in enumerate(order):
         gb = gap_summary(prob.d, prob.r(so_far), prob.sigma)
         so_far = so_far + [(e, v)]
-        ra = prob.r(so_far)
-        ga = gap_summary(prob.d, ra, prob.sigma)
+        ga = gap_summary(prob.d, prob.r(so_far), prob.sigma)
         mine = [p for p in iv if p["effect"] == e.name]
-        partial = bool(ga["ratio"] > PARTIAL_RATIO)
+        last = i == len(order) - 1
         steps.append({"effect": e.name, "description": e.description, "parameters": mine,
                       "not_identified": [p["name"] for p in mine if not p["identified"]],
                       "alternatives": _alternatives(prob, best, e, settings, lib),
-                      "partial": partial,
-                      "remaining": ([f"{c} {b}" for c, b in fpmod.null_check(prob.d, ra, prob.sigma)["flagged"]]
-                                    if partial else []),
+                      "partial": bool(partial and last),
+                      "remaining": list(final_fp["flagged"]) if partial and last else [],
                       "gap_before": gb, "gap_after": ga, "evidence": confirm[e.name]})
         if log:
             log(f"accepted {e.name}")
-    r_fin = prob.r(accepted)
-    final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
     named = [s["effect"] for s in steps]
     said = [step_phrase(s) for s in steps]
     if final_fp["consistent_with_noise"]:
@@ -635,7 +700,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
             "criterion": {"name": "BIC", "n_points": prob.N, "bic_final": best.bic(lnN),
                           "bic_baseline": _refit(prob, [], settings).bic(lnN),
                           "free_parameters": best.k, "beam": settings.beam},
-            "final_gap": gap_summary(prob.d, r_fin, prob.sigma), "noise": prob.noise.to_dict(),
+            "final_gap": final_gap, "partial": partial, "noise": prob.noise.to_dict(),
             "final_parameters": iv,
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
             "peaks_baseline": peak_errors(prob.d, prob.H([])), "peaks_final": peak_errors(prob.d, prob.H(accepted)),
