@@ -17,7 +17,6 @@ breaking one of its rules is an error naming the key.
 from __future__ import annotations
 
 import copy
-import difflib
 import inspect
 import json
 import re
@@ -27,7 +26,7 @@ from dataclasses import MISSING, Field, dataclass, field, fields, replace
 from pathlib import Path
 from typing import Any, Callable
 
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 
 WEIGHTING_NAMES = ("Wk", "Wd", "We", "Wc", "Wj", "Wf")
 COVARIATE_NAMES = ("weight_kg", "height_m", "age_years", "sex")
@@ -51,8 +50,7 @@ class _Kind:
 
 
 def _suggest(value, allowed) -> str:
-    near = difflib.get_close_matches(str(value), list(allowed), n=1)
-    return f"; did you mean '{near[0]}'?" if near else ""
+    return did_you_mean(value, allowed)
 
 
 def _parse_number(source, where, value, allowed):
@@ -307,8 +305,7 @@ def default_value(f: Field) -> Any:
 
 
 def _unknown(source: str, where: str, key: str, valid) -> InputError:
-    near = difflib.get_close_matches(key, list(valid), n=1, cutoff=0.5)
-    hint = f"; did you mean '{near[0]}'?" if near else f"; valid keys: {', '.join(sorted(valid))}"
+    hint = did_you_mean(key, valid, cutoff=0.5) or f"; valid keys: {', '.join(sorted(valid))}"
     return InputError(source, where + key, f"unknown key '{key}'{hint}")
 
 

@@ -14,6 +14,7 @@ command stops with exit status 3 and the tables written before stay intact
 
 from __future__ import annotations
 
+import difflib
 from dataclasses import dataclass
 
 
@@ -30,6 +31,12 @@ class InputError(ValueError):
 
     def __reduce__(self):  # picklable across worker processes
         return (type(self), (self.source, self.location, self.reason, self.trial_id))
+
+
+def did_you_mean(value, options, cutoff: float = 0.6) -> str:
+    """``"; did you mean 'x'?"`` for the option nearest ``value``, or ``""`` (for messages about unknown names)."""
+    near = difflib.get_close_matches(str(value), [str(o) for o in options], n=1, cutoff=cutoff)
+    return f"; did you mean '{near[0]}'?" if near else ""
 
 
 @dataclass(frozen=True)

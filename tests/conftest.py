@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 import shutil
 from pathlib import Path
 
@@ -26,3 +27,18 @@ def toy_copy(toy_raw, tmp_path) -> Path:
     dst = tmp_path / "raw"
     shutil.copytree(toy_raw, dst)
     return dst
+
+
+def hash_folder(root: Path) -> str:
+    """One digest of every file's path and bytes below ``root`` (raw data must stay as it was)."""
+    h = hashlib.sha256()
+    for p in sorted(root.rglob("*")):
+        if p.is_file():
+            h.update(p.relative_to(root).as_posix().encode() + p.read_bytes())
+    return h.hexdigest()
+
+
+@pytest.fixture(scope="session")
+def folder_hash():
+    """:func:`hash_folder`, for tests that check that nothing was written into a raw folder."""
+    return hash_folder

@@ -66,7 +66,7 @@ from pipeline.tables import atomic_write_bytes
 __all__ = [
     "FORMAT_MAJOR", "G", "MODES", "WAVE_TYPES", "CORNERS", "LOCATIONS", "AXES", "UNITS",
     "ENCODINGS", "Actuator", "Channel", "Export", "parse_export", "read_export",
-    "write_export", "make_export", "standard_channel_specs",
+    "write_export", "make_export", "standard_channel_specs", "to_si",
 ]
 
 FORMAT_MAJOR = 1
@@ -221,7 +221,9 @@ def _iso(value: Any, src: str, loc: str) -> str:
     return value
 
 
-def _to_si(raw: np.ndarray, units: str, sens: float | None, offset: float | None) -> np.ndarray:
+def to_si(raw: np.ndarray, units: str, sens: float | None, offset: float | None) -> np.ndarray:
+    """Values in a contract unit (``UNITS``) to SI: m/s^2 (g = 9.80665 m/s^2; volts as ``(v - offset) *
+    g / sensitivity``, sensitivity in V/g) or m (contract, "Units")."""
     if units == "V":
         return (raw - (offset or 0.0)) * (G / sens)
     return raw * _SCALE[units]
@@ -297,7 +299,7 @@ def _channel(src: str, loc: str, *, id: Any, name: Any, quantity: Any, units: An
         raw = _from_si(si, units, sens, off)
         data = si.copy()
     else:
-        data = _to_si(raw, units, sens, off)
+        data = to_si(raw, units, sens, off)
     _finite(raw, src, sloc)
     _finite(data, src, sloc)
     if rng is None:

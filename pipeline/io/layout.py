@@ -6,6 +6,9 @@
       participants.csv          participant table (docs/formats/rating-sheets.md)
       ratings/*.csv | *.xlsx    one rating sheet per participant
       dynosoft/**/*.xml         Dynosoft MX exports, any depth (.xml in any case)
+      recordings/**/*.mf4|...   rig recordings (RPC III, MDF4/MDF3, TDMS), any depth,
+      channels.toml             with the channel map that says what each channel is
+      runs.csv                  and the run sheet that says what each run is
       study.toml                optional design and analysis settings
 
 Raw data is read-only to every command but ``simulate-study``, and that one
@@ -26,12 +29,15 @@ from pathlib import Path
 from typing import Iterator
 
 from pipeline.errors import InputError
+from pipeline.io.recording import format_of
 
 EXPECTED_LAYOUT = """\
 expected layout of a raw study folder:
   RAW/participants.csv          participant, sex, weight_kg, height_m, age_years
   RAW/ratings/*.csv | *.xlsx    one rating sheet per participant
   RAW/dynosoft/**/*.xml         one Dynosoft MX export per run, any depth
+  RAW/recordings/**/*           and/or RPC III (.rsp .tim .drv), MDF (.mf4 .mdf .dat), TDMS (.tdms)
+  RAW/channels.toml, RAW/runs.csv   the channel map and run sheet of the recordings
   RAW/study.toml                optional settings
 (see docs/formats/ in the repository)"""
 
@@ -47,6 +53,18 @@ class RawLayout:
     rating_sheets: tuple[Path, ...]
     participants: Path | None
     study_toml: Path | None
+    recordings: tuple[Path, ...] = ()
+    channel_map: Path | None = None
+    run_sheet: Path | None = None
+
+    @property
+    def recordings_dir(self) -> Path:
+        return self.root / "recordings"
+
+    @property
+    def inputs(self) -> int:
+        """Export and recording files (what the extract stage reads)."""
+        return len(self.exports) + len(self.recordings)
 
     def relative(self, path: Path | str) -> str:
         """Path relative to the raw folder, as stored in the tables and messages (portable)."""
@@ -97,10 +115,14 @@ def discover(raw_dir: str | Path) -> RawLayout:
     sheets_dir = root / "ratings"
     sheets = tuple(sorted(p for p in sheets_dir.glob("*") if p.is_file() and p.suffix.lower() in SHEET_SUFFIXES
                           and not p.name.startswith(("~$", "."))))
+    recordings = tuple(sorted(p for p in (root / "recordings").rglob("*") if p.is_file() and format_of(p)
+                              and not p.name.startswith(".")))
     participants = root / "participants.csv"
     study = root / "study.toml"
+    cmap, sheet = root / "channels.toml", root / "runs.csv"
     return RawLayout(root, exports, sheets, participants if participants.exists() else None,
-                     study if study.exists() else None)
+                     study if study.exists() else None, recordings, cmap if cmap.exists() else None,
+                     sheet if sheet.exists() else None)
 
 
 def is_simulated(raw_dir: Path | None) -> bool:
@@ -111,14 +133,19 @@ def is_simulated(raw_dir: Path | None) -> bool:
 def export_problem(layout: RawLayout) -> str | None:
     """Why the folder cannot be extracted (no exports where they belong), or None (without the layout,
     which :func:`require_inputs` adds once)."""
-    if layout.exports:
+    if layout.exports or layout.recordings:
         return None
     root = layout.root
     stray = [p for p in files_under(root) if p.suffix.lower() == ".xml"]
-    msg = "no Dynosoft exports found under dynosoft/"
-    if stray:
-        msg += (f"; {len(stray)} .xml file(s) elsewhere in the folder: {listing(stray, root)} "
-                f"(exports belong under {root / 'dynosoft'}/, at any depth)")
+    loose = [p for p in files_under(root) if format_of(p)]
+    msg = "no Dynosoft exports found under dynosoft/ and no recordings under recordings/"
+    if stray or loose:
+        if stray:
+            msg += (f"; {len(stray)} .xml file(s) elsewhere in the folder: {listing(stray, root)} "
+                    f"(exports belong under {root / 'dynosoft'}/, at any depth)")
+        if loose:
+            msg += (f"; {len(loose)} recording(s) elsewhere in the folder: {listing(loose, root)} "
+                    f"(recordings belong under {root / 'recordings'}/, with channels.toml and runs.csv beside it)")
     elif not files_under(root):
         msg += "; the folder is empty"
     return msg
@@ -235,6 +262,8 @@ def raw_status(raw_dir: str | Path, *, default: bool) -> RawStatus:
     layout = discover(root)
     require_inputs(layout, exports=True, sheets=True)
     n = len(layout.exports)
+    if layout.recordings:
+        n = f"{n} export(s), {len(layout.recordings)} recording"
     extra = f", {len(layout.rating_sheets)} rating sheet(s)" if layout.rating_sheets else ", no rating sheets"
     simulated = ", SIMULATED (SIMULATED.txt)" if (root / "SIMULATED.txt").exists() else ""
     return RawStatus("study", f"{root}: {n} export(s){extra}{simulated}")

@@ -73,3 +73,29 @@ def h1_at_frequency(x_in: np.ndarray, y_out: np.ndarray, fs: float, f_hz: float,
     line = float(np.mean(np.abs(Y) ** 2) / 2 / var) if var > 0 else float("nan")
     return {"h": complex(h), "magnitude": float(np.abs(h)), "phase_deg": float(np.degrees(np.angle(h))),
             "coherence": coh, "n_blocks": int(len(X)), "line_fraction": line}
+
+
+def dominant_frequency(x: np.ndarray, fs: float, f_min_hz: float = 0.0) -> float:
+    """The frequency (Hz) of the largest spectral line of ``x`` above ``f_min_hz``.
+
+    The mean is removed, a Hann window applied and the spectrum zero-padded to at
+    least 16 times the signal's length; the peak's position is refined by a parabola
+    through the log magnitudes of its three bins (about 0.1 % of the bin spacing
+    for a clean sine: the bin spacing of a 10 s run at 0.5 Hz is 1.2 % of it).
+    """
+    x = np.asarray(x, dtype=float)
+    if x.ndim != 1 or x.size < 8:
+        raise ValueError(f"need a one-dimensional signal of at least 8 samples, got shape {x.shape}")
+    if fs <= 0:
+        raise ValueError(f"sample rate must be positive, got {fs}")
+    nfft = 1 << int(np.ceil(np.log2(16 * x.size)))
+    spec = np.abs(np.fft.rfft((x - x.mean()) * np.hanning(x.size), nfft))
+    freqs = np.fft.rfftfreq(nfft, 1.0 / fs)
+    spec[freqs <= f_min_hz] = 0.0
+    k = int(np.argmax(spec))
+    if spec[k] <= 0:
+        raise ValueError("no spectral line: the signal is constant")
+    if 0 < k < spec.size - 1 and spec[k - 1] > 0 and spec[k + 1] > 0:
+        a, b, c = np.log(spec[k - 1:k + 2])
+        k = k + 0.5 * (a - c) / (a - 2 * b + c)
+    return float(k * fs / nfft)

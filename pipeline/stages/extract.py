@@ -1,4 +1,12 @@
-"""Stage ``extract``: Dynosoft exports -> runs.parquet, channels.parquet, signals/.
+"""Stage ``extract``: Dynosoft exports and rig recordings -> runs.parquet, channels.parquet, signals/.
+
+A recording (RPC III, MDF4/MDF3, TDMS under ``recordings/``) gives one run per
+row of the run sheet ``runs.csv`` that names it, through the channel map
+``channels.toml`` (``pipeline.io.mapped``): the same ``Export`` an XML export
+gives, so that everything after this stage is the same for every format. Its
+signals file is named by the hash of the recording, the row and the map. A
+row whose file is missing, a recording no row names, a row or map fault is a
+rejection with its reason; the other runs are kept.
 
 Each export is parsed once (``pipeline.io.dynosoft``), converted to SI, and its
 signals stored as ``signals/<sha256 of the export>.parquet`` (one float32
@@ -18,6 +26,7 @@ import json
 import os
 import re
 from collections import defaultdict
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -27,8 +36,12 @@ import pyarrow as pa
 from pipeline import config as config_mod
 from pipeline.config import StudyConfig
 from pipeline.errors import InputError
+from pipeline.io.channel_map import ChannelMap, read_channel_map
 from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
+from pipeline.io.mapped import export_from_recording
+from pipeline.io.recording import format_of, read_recording
+from pipeline.io.run_sheet import RunRow, read_run_sheet
 from pipeline.io.ratings import read_ratings_dir
 from pipeline.parallel import map_items
 from pipeline.stages import metrics, transmissibility
@@ -46,7 +59,12 @@ def run_kind(export: Export) -> str:
     return "exposure" if export.occupant_id else "characterisation"
 
 
-def run_record(export: Export, source_file: str, sha: str, signals_file: str) -> dict:
+XML_FORMAT = "dynosoft-xml"
+
+
+def run_record(export: Export, source_file: str, sha: str, signals_file: str, source_format: str = XML_FORMAT) -> dict:
+    """runs.parquet's row of a run (``sha``: of its source file; ``source_format``: dynosoft-xml, rpc3,
+    mdf4, mdf3 or tdms)."""
     amps = {a.corner: a for a in export.actuators}
     row = {
         "trial_id": export.test_id, "kind": run_kind(export), "participant": export.occupant_id,
@@ -54,7 +72,7 @@ def run_record(export: Export, source_file: str, sha: str, signals_file: str) ->
         "frequency_hz": export.frequency_hz, "duration_s": export.duration_s, "ramp_s": export.ramp_s,
         "sample_rate_hz": export.sample_rate_hz, "n_samples": export.n_samples, "started": export.started,
         "input_amplitude_mm": float(np.mean([a.amplitude_mm for a in export.actuators])) if export.actuators else np.nan,
-        "source_file": source_file, "source_sha256": sha, "clipped": export.clipped > 0,
+        "source_file": source_file, "source_format": source_format, "source_sha256": sha, "clipped": export.clipped > 0,
         "clipped_samples": int(export.clipped), "signals_file": signals_file,
     }
     for corner in ("FL", "FR", "RL", "RR"):
@@ -84,20 +102,24 @@ def extract_file(task: tuple) -> dict:
     :class:`~pipeline.tables.WriteError` and stops the stage.
     """
     path, rel = task[0], task[1]
+    job = task[4] if len(task) > 4 else None  # a recording's run: its RecordingJob
+    row_trial = job.row.trial_id if job is not None else None
     try:
         data = Path(path).read_bytes()
     except OSError as err:
-        return {"rejected": rejection_rows([InputError(rel, "", f"cannot read file: {err.strerror}")], STAGE)[0]}
+        return {"rejected": rejection_rows([InputError(rel, "", f"cannot read file: {err.strerror}", row_trial)],
+                                           STAGE)[0]}
+    trial = (lambda: row_trial) if job is not None else (lambda: declared_trial_id(data))
     try:
-        return _extract_file(task, data)
+        return _extract_recording(task, data) if job is not None else _extract_file(task, data)
     except OSError:  # the export was read: an OSError now is a failed write (WriteError), no rejection
         raise
     except InputError as err:
-        err.trial_id = err.trial_id or declared_trial_id(data)
+        err.trial_id = err.trial_id or trial()
         return {"rejected": rejection_rows([err], STAGE)[0]}
     except Exception as err:  # noqa: BLE001 - keep the other files going, and say what happened
         reason = f"internal error {type(err).__name__}: {err} (please report: the file may be valid)"
-        return {"rejected": rejection_rows([InputError(rel, "", reason, declared_trial_id(data))], STAGE)[0]}
+        return {"rejected": rejection_rows([InputError(rel, "", reason, trial())], STAGE)[0]}
 
 
 _TEST_ID = re.compile(rb"<Test\b[^>]*?\bid\s*=\s*(?:\"([^\"<>]{1,200})\"|'([^'<>]{1,200})')")
@@ -146,7 +168,7 @@ def cached_result(target: Path, sha: str, rel: str, metrics_settings, trans_key,
     its run and channel records from the signals file's metadata, and any rows not stored yet
     (``compute=False``: None when some are not stored, for a worker to compute them)."""
     cached = read_provenance(target) if target.exists() else None
-    if not (cached and cached.get("run", {}).get("source_sha256") == sha):
+    if not (cached and cached.get("signals_key", cached.get("run", {}).get("source_sha256")) == sha):
         return None
     run = dict(cached["run"], source_file=rel)
     missing = _rows_missing(target, run, metrics_settings, trans_key)
@@ -162,20 +184,37 @@ def cached_result(target: Path, sha: str, rel: str, metrics_settings, trans_key,
 
 def _extract_file(task: tuple, data: bytes) -> dict:
     _path, rel, signals_dir, metrics_settings = task
-    trans_key = _trans_key(metrics_settings)
     sha = hashlib.sha256(data).hexdigest()
-    signals_rel = f"{SIGNALS_DIR}/{sha[:32]}.parquet"
-    target = Path(signals_dir).parent / signals_rel
-    hit = cached_result(target, sha, rel, metrics_settings, trans_key)
+    return _extract(rel, sha, sha, Path(signals_dir), metrics_settings, lambda: (parse_export(data, source=rel), XML_FORMAT))
+
+
+def _extract_recording(task: tuple, data: bytes) -> dict:
+    _path, rel, signals_dir, metrics_settings, job = task
+    sha = hashlib.sha256(data).hexdigest()
+
+    def read():
+        recording = read_recording(data, rel, job.channel_map.wants)
+        return export_from_recording(recording, job.channel_map, job.row, job.sheet), recording.format
+
+    return _extract(rel, sha, job.key(sha), Path(signals_dir), metrics_settings, read)
+
+
+def _extract(rel: str, sha: str, key: str, signals_dir: Path, metrics_settings, read) -> dict:
+    """The run of one source (``read()`` -> its Export and source format), stored under ``key`` (the
+    export's hash; a recording's run: of the file, its run-sheet row and the map), or its stored result."""
+    trans_key = _trans_key(metrics_settings)
+    signals_rel = f"{SIGNALS_DIR}/{key[:32]}.parquet"
+    target = signals_dir.parent / signals_rel
+    hit = cached_result(target, key, rel, metrics_settings, trans_key)
     if hit is not None:
-        return hit
-    export = parse_export(data, source=rel)
-    run = run_record(export, rel, sha, signals_rel)
+        return dict(hit, sha256=sha)
+    export, source_format = read()
+    run = run_record(export, rel, sha, signals_rel, source_format)
     channels = channel_records(export)
     stored = {c.name: c.data.astype(np.float32) for c in export.channels}
     table = pa.table({name: pa.array(values) for name, values in stored.items()})
     prov = provenance(STAGE, "signals", [{"path": rel, "sha256": sha}], {})
-    prov.update(run=run, channels=channels)
+    prov.update(run=run, channels=channels, signals_key=key)
     with writing(target):
         # Sensor noise does not dictionary-encode or compress much: plain lz4 pages write 4x faster;
         # and nothing filters signals by value, so no min/max statistics (a quarter of the write).
@@ -186,6 +225,71 @@ def _extract_file(task: tuple, data: bytes) -> dict:
             signals = {name: values.astype(np.float64) for name, values in stored.items()}
             _store_rows(target, run, channels, signals, metrics_settings, trans_key)
     return {"run": run, "channels": channel_batch(channels), "cached": False, "sha256": sha}
+
+
+@dataclass(frozen=True)
+class RecordingJob:
+    """What a worker needs to make one run of a recording: its run-sheet row, the map, the sheet's name."""
+
+    row: RunRow
+    channel_map: ChannelMap
+    sheet: str
+
+    def key(self, file_sha: str) -> str:
+        text = f"{file_sha}|{self.row.key()}|{self.channel_map.sha256}"
+        return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
+def recording_jobs(layout: RawLayout) -> tuple[list[tuple[Path, RecordingJob]], list[dict], list[dict], dict]:
+    """The runs the run sheet makes of the recordings: ``(path, job)`` per valid row whose file is
+    there; the rejections (a sheet or map fault: every recording; a bad row; a row whose file is
+    missing; a recording no row names); the sheet's and map's provenance sources and parameters."""
+    if not layout.recordings and layout.run_sheet is None:
+        return [], [], [], {}
+    rels = {layout.relative(p): p for p in layout.recordings}
+    errors: list[InputError] = []
+    sources, params = [], {}
+    cmap = sheet = None
+    problems = []
+    for path, what, reader in ((layout.channel_map, "channels.toml", read_channel_map),
+                               (layout.run_sheet, "runs.csv", read_run_sheet)):
+        if path is None:
+            problems.append(InputError(str(layout.root / what), "", f"missing: the recordings under recordings/ need "
+                                       f"{what} beside them (docs/formats/{'channel-map' if what == 'channels.toml' else 'run-sheet'}.md)"))
+            continue
+        try:
+            parsed = reader(path, layout.relative(path))
+        except InputError as err:
+            problems.append(err)
+            continue
+        sources.append({"path": layout.relative(path), "sha256": parsed.sha256})
+        params[f"{'channel_map' if what == 'channels.toml' else 'run_sheet'}_sha256"] = parsed.sha256
+        if what == "channels.toml":
+            cmap = parsed
+        else:
+            sheet = parsed
+    if problems:  # no run of a recording can be made: each is rejected with every reason
+        reason = "; ".join(str(e) for e in problems)
+        for rel in rels:
+            errors.append(InputError(rel, "", f"not read: {reason}"))
+        return [], rejection_rows(errors, STAGE), sources, params
+    errors.extend(sheet.errors)
+    jobs, named = [], set()
+    for row in sheet.rows:
+        rel = f"recordings/{row.file}" if not row.file.startswith("recordings/") else row.file
+        named.add(rel)
+        if rel not in rels:
+            exists = (layout.root / rel).is_file()
+            why = (f"{rel} is not a recording this pipeline reads (suffix)" if exists and not format_of(rel)
+                   else f"file {rel} not found (files are named relative to recordings/)")
+            errors.append(InputError(sheet.source, f"row {row.line}, column file", why, row.trial_id))
+            continue
+        jobs.append((rels[rel], RecordingJob(row, cmap, sheet.source)))
+    for rel in rels:
+        if rel not in named:
+            errors.append(InputError(rel, "", f"no row of {sheet.source} names this recording: its runs are unknown "
+                                     "(add a row per run, docs/formats/run-sheet.md)"))
+    return jobs, rejection_rows(errors, STAGE), sources, params
 
 
 def _trans_key(metrics_settings) -> str | None:
@@ -350,6 +454,12 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     for (_p, rel, _d, _s), st in zip(tasks, stats):
         entry = manifest.get(rel)
         known.append(entry[2] if entry is not None and st is not None and entry[:2] == st else None)
+    # a recording's runs are read again each time (the manifest knows files, not run-sheet rows)
+    rec_jobs, sheet_rejected, sheet_sources, sheet_params = recording_jobs(layout)
+    for p, job in rec_jobs:
+        tasks.append((str(p), layout.relative(p), str(signals_dir), settings, job))
+        stats.append(None)
+        known.append(None)
     if force is False and all(sha is not None for sha in known) and _up_to_date(layout, out_dir, tasks, known, settings, trans_key):
         n = len(tasks)
         summary(STAGE, files_read=0, runs=n, rejected=0, unchanged_exports_not_reparsed=n,
@@ -359,7 +469,7 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     # one Arrow batch per run, read back by position in the tables' order.
     spill = str(temporary_path(out_dir / "channels.parquet"))
     try:
-        runs, rejected, cached, not_reread, hashed = [], [], 0, 0, {}
+        runs, rejected, cached, not_reread, hashed = [], list(sheet_rejected), 0, 0, {}
         # an unchanged export whose signals and rows are all stored: its records from the signals file here
         hits = [cached_result(signals_dir / f"{sha[:32]}.parquet", sha, task[1], settings, trans_key, compute=False)
                 if sha is not None else None for task, sha in zip(tasks, known)]
@@ -378,9 +488,11 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
                 runs.append(res["run"])  # run i's channels are batch i
                 spill_writer.write_batch(res["channels"])
         runs_df, batches, rejected = _runs_table(layout, runs, rejected)
-        sources = [{"path": runs[i]["source_file"], "sha256": runs[i]["source_sha256"]} for i in sorted(batches)]
+        sources = list({runs[i]["source_file"]: {"path": runs[i]["source_file"], "sha256": runs[i]["source_sha256"]}
+                        for i in sorted(batches)}.values())  # a recording of several runs once
+        sources += sheet_sources
         sources += [{"path": layout.relative(p), "sha256": sha256_file(p)} for p in layout.rating_sheets]
-        params = {"raw": str(layout.root)}
+        params = {"raw": str(layout.root), **sheet_params}
         write_table(runs_df, out_dir / "runs.parquet", provenance(STAGE, "runs", sources, params))
         _write_channels(out_dir / "channels.parquet", provenance(STAGE, "channels", sources, params),
                         spill, batches, runs_df)
@@ -402,8 +514,12 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
         if name.split(".")[0] not in keep or (rows_for is not None and ".metrics-" in name and name not in rows_for) \
                 or (trans_for is not None and ".transmissibility-" in name and name not in trans_for):
             stale.unlink()
-    summary(STAGE, files_read=len(tasks) - not_reread, runs=len(runs_df), rejected=len(rejected),
-            unchanged_exports_not_reparsed=cached, **{"unchanged exports not re-read": not_reread},
+    formats = runs_df["source_format"].value_counts().sort_index()
+    summary(STAGE, files_read=len(layout.exports) + len(layout.recordings) - not_reread, runs=len(runs_df),
+            rejected=len(rejected), unchanged_exports_not_reparsed=cached,
+            **{"unchanged exports not re-read": not_reread},
+            **({"runs by source format": ", ".join(f"{f} {n}" for f, n in formats.items())}
+               if layout.recordings else {}),
             tables_written="runs.parquet channels.parquet signals/")
     return {"runs": len(runs_df), "rejected": len(rejected)}
 
@@ -412,7 +528,7 @@ RUN_COLUMNS = [
     "trial_id", "kind", "participant", "ballast_kg", "mode", "wave_type", "frequency_hz", "level",
     "duration_s", "ramp_s", "sample_rate_hz", "n_samples", "started", "input_amplitude_mm",
     *[f"amplitude_mm_{c}" for c in ("FL", "FR", "RL", "RR")], *[f"phase_deg_{c}" for c in ("FL", "FR", "RL", "RR")],
-    "source_file", "source_sha256", "clipped", "clipped_samples", "signals_file",
+    "source_file", "source_format", "source_sha256", "clipped", "clipped_samples", "signals_file",
 ]
 _S, _F, _I = pa.string(), pa.float64(), pa.int64()
 CHANNEL_SCHEMA = pa.schema([

@@ -31,16 +31,9 @@ def T(f, fn, zeta):
     return (1 + 2j * zeta * r) / (1 - r * r + 2j * zeta * r)
 
 
-def folder_hash(root: Path) -> str:
-    h = hashlib.sha256()
-    for p in sorted(root.rglob("*")):
-        if p.is_file():
-            h.update(p.relative_to(root).as_posix().encode() + p.read_bytes())
-    return h.hexdigest()
-
 
 @pytest.fixture(scope="module")
-def processed(toy_raw, tmp_path_factory):
+def processed(toy_raw, tmp_path_factory, folder_hash):
     out = tmp_path_factory.mktemp("processed")
     before = folder_hash(toy_raw)
     assert main(["all", "--raw", str(toy_raw), "--out", str(out), "--reports", str(out / "reports"),
