@@ -152,9 +152,7 @@ class ChannelMap:
                                  f"{quantity} for role {role} (known: {', '.join(_known(quantity))}); set 'units' in "
                                  f"{self.where(e)}")
             unit, factor = conv
-            spec.update(units=unit)
-            spec.pop("sensitivity", None)
-            spec.pop("offset", None)
+            spec.update(units=unit, sensitivity=None, offset=None)  # None: not the contract's volt defaults
             if unit == "V":
                 if e.sensitivity_v_per_g is None:
                     raise InputError(src, f"channel {ch.name}", f"a volt channel needs its sensitivity: set "

@@ -165,9 +165,10 @@ _STATS_TABLES = ("discomfort_curves", "dci_by_frequency", "mixed_effects_fixed",
                  "ordinal_thresholds", "ordinal_fits")
 
 STAGES: tuple[Stage, ...] = (
-    Stage("extract", "read Dynosoft exports -> runs, channels, signals (and each run's metric and "
+    Stage("extract", "read Dynosoft exports and rig recordings -> runs, channels, signals (and each run's metric and "
                      "transmissibility rows, in the same pass)",
-          inputs=("raw:dynosoft/**/*.xml", "raw:ratings/*", "raw:study.toml?"),
+          inputs=("raw:dynosoft/**/*.xml", "raw:recordings/**/*", "raw:channels.toml?", "raw:runs.csv?",
+                  "raw:ratings/*", "raw:study.toml?"),
           outputs=("out:runs.parquet", "out:channels.parquet", "out:signals/", "out:rejected.parquet"),
           main=_extract, config="metrics", settings=("jobs", "executor", "verify", "force")),
     Stage("metrics", "ISO 2631-1 metrics per run, channel and weighting",

@@ -34,7 +34,7 @@ def test_a_valid_map_resolves_roles_positions_and_units():
     disp = mapped["FL_PAD_DISP"]
     assert disp.spec["units"] == "mm" and disp.spec["corner"] == "FL"
     np.testing.assert_allclose(disp.values, 10.0)  # cm -> mm
-    assert mapped["A2"].spec["units"] == "g" and "sensitivity" not in mapped["A2"].spec
+    assert mapped["A2"].spec["units"] == "g" and mapped["A2"].spec["sensitivity"] is None
 
 
 @pytest.mark.parametrize("text, where, pattern", [

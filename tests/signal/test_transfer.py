@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from pipeline.signal.transfer import block_length, h1_at_frequency, line_amplitudes
+from pipeline.signal.transfer import block_length, dominant_frequency, h1_at_frequency, line_amplitudes
 
 FS = 200.0
 
@@ -60,3 +60,20 @@ def test_block_length_is_whole_periods_of_at_least_a_second():
 def test_window_shorter_than_a_period():
     with pytest.raises(ValueError, match="shorter than one period"):
         line_amplitudes(np.zeros(100), FS, 0.25)
+
+
+@pytest.mark.parametrize("f, fs, seconds", [(0.5, 200.0, 10.0), (1.3, 200.0, 6.0), (17.7, 200.0, 4.0), (2.0, 512.0, 3.0)])
+def test_dominant_frequency_of_a_noisy_sine_between_bins(f, fs, seconds):
+    rng = np.random.default_rng(3)
+    t = np.arange(int(seconds * fs)) / fs
+    x = 0.3 + np.sin(2 * np.pi * f * t + 0.7) + 0.05 * rng.standard_normal(t.size) + 0.2 * np.sin(2 * np.pi * 3 * f * t)
+    # the raw bin spacing 1/seconds is up to 20 % of f here; the refined peak is within 0.1 % of it
+    assert dominant_frequency(x, fs) == pytest.approx(f, rel=1e-3)
+
+
+def test_dominant_frequency_ignores_below_f_min_and_refuses_a_constant():
+    t = np.arange(2000) / 200.0
+    x = 2.0 * np.sin(2 * np.pi * 0.02 * t) + np.sin(2 * np.pi * 4.0 * t)
+    assert dominant_frequency(x, 200.0, f_min_hz=0.5) == pytest.approx(4.0, rel=1e-3)
+    with pytest.raises(ValueError, match="constant"):
+        dominant_frequency(np.ones(100), 200.0)

@@ -221,3 +221,21 @@ def test_a_map_fault_rejects_every_recording_and_keeps_the_xml_runs(toy_raw, tmp
     assert rej["reason"].str.contains(pattern).all(), rej["reason"].iloc[0]
     runs = pd.read_parquet(out / "runs.parquet")
     assert set(runs["source_format"]) == {"dynosoft-xml"} and len(runs) == len(ids) - 14
+
+
+def test_the_documented_example_reads_as_its_readme_says(tmp_path, folder_hash):
+    """docs/formats/examples/mts-mdf4: one MDF4 session cut into three heave runs by its run sheet,
+    the pad drive measured (the toy rig drives 80 mm/s peak pad velocity: amplitude 80 / (2 pi f) mm)."""
+    example = Path(__file__).parents[2] / "docs" / "formats" / "examples" / "mts-mdf4"
+    before = folder_hash(example)
+    for stage in ("extract", "metrics", "transmissibility"):
+        assert main([stage, "--raw", str(example), "--out", str(tmp_path), "--jobs", "1", "--strict"]) == 0
+    assert folder_hash(example) == before
+    runs = pd.read_parquet(tmp_path / "runs.parquet").set_index("trial_id")
+    assert sorted(runs.index) == ["CHAR-heave-1Hz", "CHAR-heave-2.5Hz", "CHAR-heave-5Hz"]
+    assert set(runs["source_file"]) == {"recordings/session-2024-03-01.mf4"} and set(runs["source_format"]) == {"mdf4"}
+    for tid, r in runs.iterrows():
+        for c in ("FL", "FR", "RL", "RR"):
+            assert r[f"amplitude_mm_{c}"] == pytest.approx(80 / (2 * np.pi * r["frequency_hz"]), rel=5e-3), tid
+    assert runs.loc["CHAR-heave-2.5Hz", "started"] == "2024-03-01T09:30:14+00:00"
+    assert len(pd.read_parquet(tmp_path / "transmissibility.parquet")) == 9
