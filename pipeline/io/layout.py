@@ -57,15 +57,6 @@ class RawLayout:
     channel_map: Path | None = None
     run_sheet: Path | None = None
 
-    @property
-    def recordings_dir(self) -> Path:
-        return self.root / "recordings"
-
-    @property
-    def inputs(self) -> int:
-        """Export and recording files (what the extract stage reads)."""
-        return len(self.exports) + len(self.recordings)
-
     def relative(self, path: Path | str) -> str:
         """Path relative to the raw folder, as stored in the tables and messages (portable)."""
         return relative_to(self.root, path)
@@ -261,9 +252,9 @@ def raw_status(raw_dir: str | Path, *, default: bool) -> RawStatus:
                          f"--raw is never filled with a simulated study)\n{EXPECTED_LAYOUT}")
     layout = discover(root)
     require_inputs(layout, exports=True, sheets=True)
-    n = len(layout.exports)
+    inputs = f"{len(layout.exports)} export(s)"
     if layout.recordings:
-        n = f"{n} export(s), {len(layout.recordings)} recording"
+        inputs += f", {len(layout.recordings)} recording(s)"
     extra = f", {len(layout.rating_sheets)} rating sheet(s)" if layout.rating_sheets else ", no rating sheets"
     simulated = ", SIMULATED (SIMULATED.txt)" if (root / "SIMULATED.txt").exists() else ""
-    return RawStatus("study", f"{root}: {n} export(s){extra}{simulated}")
+    return RawStatus("study", f"{root}: {inputs}{extra}{simulated}")

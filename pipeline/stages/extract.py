@@ -35,7 +35,7 @@ import pyarrow as pa
 
 from pipeline import config as config_mod
 from pipeline.config import StudyConfig
-from pipeline.errors import InputError
+from pipeline.errors import InputError, did_you_mean
 from pipeline.io.channel_map import ChannelMap, read_channel_map
 from pipeline.io.dynosoft import Export, parse_export
 from pipeline.io.layout import RawLayout
@@ -254,8 +254,10 @@ def recording_jobs(layout: RawLayout) -> tuple[list[tuple[Path, RecordingJob]], 
     for path, what, reader in ((layout.channel_map, "channels.toml", read_channel_map),
                                (layout.run_sheet, "runs.csv", read_run_sheet)):
         if path is None:
-            problems.append(InputError(str(layout.root / what), "", f"missing: the recordings under recordings/ need "
-                                       f"{what} beside them (docs/formats/{'channel-map' if what == 'channels.toml' else 'run-sheet'}.md)"))
+            doc = "channel-map" if what == "channels.toml" else "run-sheet"
+            here = [p.name for p in layout.root.iterdir() if p.is_file()] if layout.root.is_dir() else []
+            problems.append(InputError(what, "", f"missing: the recordings under recordings/ need {what} in the raw "
+                                       f"folder beside them (docs/formats/{doc}.md){did_you_mean(what, here, 0.7)}"))
             continue
         try:
             parsed = reader(path, layout.relative(path))
@@ -518,7 +520,7 @@ def run(layout: RawLayout, out_dir: Path, *, jobs=None, executor="process", sche
     summary(STAGE, files_read=len(layout.exports) + len(layout.recordings) - not_reread, runs=len(runs_df),
             rejected=len(rejected), unchanged_exports_not_reparsed=cached,
             **{"unchanged exports not re-read": not_reread},
-            **({"runs by source format": ", ".join(f"{f} {n}" for f, n in formats.items())}
+            **({"runs by source format": ", ".join(f"{f} {n}" for f, n in formats.items()) or "none"}
                if layout.recordings else {}),
             tables_written="runs.parquet channels.parquet signals/")
     return {"runs": len(runs_df), "rejected": len(rejected)}

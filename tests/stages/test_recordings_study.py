@@ -197,7 +197,7 @@ def test_run_sheet_and_map_faults_of_one_run_are_its_rejection_and_the_rest_is_k
 
 @pytest.mark.parametrize("fault, pattern", [
     ("role", r"channels.toml: line {line} role: unknown role 'A9'"),
-    ("missing", r"channels.toml: missing: the recordings under recordings/ need channels.toml"),
+    ("missing", r"channels.toml: missing: the recordings under recordings/ need channels.toml in the raw folder"),
 ])
 def test_a_map_fault_rejects_every_recording_and_keeps_the_xml_runs(toy_raw, tmp_path, fault, pattern):
     ids = trial_ids(toy_raw)
