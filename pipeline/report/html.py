@@ -24,33 +24,65 @@ PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
 MAX_CELL = 160  # characters of a text cell shown; the whole text is in its title (tooltip)
 
 CSS = """
+*{box-sizing:border-box}
+html{overflow-x:hidden}
 body{font-family:system-ui,-apple-system,"Segoe UI",Roboto,Helvetica,Arial,sans-serif;margin:0 auto;max-width:1200px;
 padding:0 1.2em 3em;color:#1b1b1b;line-height:1.45}
-h1{margin-top:.6em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:1.8em}
-.banner{background:#b00020;color:#fff;padding:.9em 1.2em;font-size:1.25em;font-weight:700;border-radius:4px;
-margin:1em 0;letter-spacing:.02em}
-.banner small{display:block;font-weight:400;font-size:.75em;margin-top:.3em}
+h1{margin:.5em 0 .3em;font-size:1.7em}h2{border-bottom:2px solid #ddd;padding-bottom:.2em;margin-top:1.6em}
+.banner{background:#b00020;color:#fff;padding:.6em 1em;font-size:1.1em;font-weight:700;border-radius:4px;
+margin:.6em 0;letter-spacing:.02em}
+.banner small{display:block;font-weight:400;font-size:.75em;margin-top:.2em}
 .failed{border:2px solid #b00020;background:#fff4f4;padding:.6em 1em;margin:1em 0;border-radius:4px}
 .note{background:#fff8e1;border-left:4px solid #f0b400;padding:.5em .9em;margin:.8em 0}
 table{border-collapse:collapse;margin:.6em 0 1.2em;font-size:.85em}
 th,td{border:1px solid #ccc;padding:.25em .5em;text-align:left;vertical-align:top}
-td{min-width:3em;max-width:36em}td.num{white-space:nowrap}td.long{min-width:22em}
+td{min-width:3em;max-width:36em;overflow-wrap:anywhere}td.num{white-space:nowrap}td.long{min-width:22em}
 th{background:#f2f2f2}td.num{text-align:right;font-variant-numeric:tabular-nums}
 tr.flag td{background:#fff0f0}
-figure{margin:1.2em 0;padding:.5em;border:1px solid #e3e3e3;border-radius:4px}
+figure{margin:1em 0;padding:.5em;border:1px solid #e3e3e3;border-radius:4px;break-inside:avoid}
 figure img{max-width:100%;height:auto;display:block}
-figcaption{font-size:.9em;color:#333;margin-top:.4em}
-.scroll{overflow-x:auto}
-nav ul{columns:2;font-size:.9em}
+figcaption{font-size:.88em;color:#333;margin-top:.4em}
+.scroll{overflow-x:auto;max-width:100%}
+details>.scroll{max-height:32em;overflow-y:auto}
+details{margin:.6em 0 1em}details>summary{cursor:pointer;color:#0b4f8a}
+nav ul{display:flex;flex-wrap:wrap;gap:.2em 1.2em;list-style:none;padding:0;margin:.4em 0;font-size:.88em}
 code{background:#f4f4f4;padding:0 .2em}
+.findings td,.findings th{font-size:1.05em}.findings .sub{color:#555;font-size:.9em}
+a.finding{color:#0b4f8a;text-decoration:none;border-bottom:1px dotted #0b4f8a;font-weight:600}
+.verdict,.counts{margin:.5em 0}
+.figure-grid{display:grid;grid-template-columns:repeat(auto-fit,minmax(360px,1fr));gap:.8em}
+.figure-grid figure{margin:0}
+@page{margin:1.8cm 1.2cm 1.4cm}
+@media print{
+  body{max-width:none;padding:0}
+  nav{display:none}
+  section{break-before:page}section#findings{break-before:auto}
+  h2,h3,caption,figcaption{break-after:avoid}
+  thead{display:table-header-group}tr,img{break-inside:avoid}
+  table{width:100%;table-layout:fixed;font-size:.72em}th,td{overflow-wrap:anywhere;min-width:0!important;max-width:none}
+  details>.scroll{max-height:none;overflow:visible}
+  .scroll{overflow:visible}
+  a.finding{border-bottom:none;color:inherit}
+}
 """
 
 SCRIPT = """
 window.addEventListener('load', function () {
   var imgs = Array.prototype.slice.call(document.images);
   var ok = imgs.filter(function (i) { return i.complete && i.naturalWidth > 0; }).length;
-  document.body.dataset.imagesLoaded = String(ok);
-  document.body.dataset.imagesTotal = String(imgs.length);
+  var d = document.body.dataset;
+  d.imagesLoaded = String(ok);
+  d.imagesTotal = String(imgs.length);
+  // for a headless browser test: sideways scroll, broken internal links, where the Findings start
+  d.scrollWidth = String(document.documentElement.scrollWidth);
+  d.viewportWidth = String(window.innerWidth);
+  d.viewportHeight = String(window.innerHeight);
+  var broken = Array.prototype.slice.call(document.querySelectorAll('a[href^="#"]')).filter(function (a) {
+    return !document.getElementById(decodeURIComponent(a.getAttribute('href').slice(1)));
+  });
+  d.brokenLinks = String(broken.length);
+  var f = document.getElementById('findings');
+  if (f) { d.findingsTop = String(Math.round(f.getBoundingClientRect().top + window.scrollY)); }
 });
 """
 
@@ -162,20 +194,36 @@ def section(title: str, *parts: str, anchor: str | None = None) -> str:
 
 
 def banner(text: str, detail: str = "") -> str:
+    """The SIMULATED DATA banner; printed, it stands at the top of every page (``position: fixed``)."""
     d = f"<small>{esc(detail)}</small>" if detail else ""
-    return f'<div class="banner" id="simulated-banner" role="alert">{esc(text)}{d}</div>'
+    return f'<div class="banner simulated" id="simulated-banner" role="alert">{esc(text)}{d}</div>'
+
+
+def collapsed(summary: str, inner: str, *, open_: bool = False, anchor: str | None = None) -> str:
+    """``inner`` (a table) folded under a one-line ``summary`` (``<details>``), in its own scroll box."""
+    a = f' id="{esc(anchor)}"' if anchor else ""
+    boxed = inner if inner.startswith('<div class="scroll">') else f'<div class="scroll">{inner}</div>'
+    return f'<details{a}{" open" if open_ else ""}><summary>{esc(summary)}</summary>{boxed}</details>'
 
 
 def page(title: str, body_parts: Sequence[str], *, meta: Mapping[str, str] | None = None,
-         toc: Sequence[tuple[str, str]] = (), top: str = "") -> str:
+         toc: Sequence[tuple[str, str]] = (), top: str = "", body_class: str = "", print_header: str = "") -> str:
     """The whole document. ``toc``: (anchor, title) pairs for a table of contents; ``top``: HTML
-    placed right under the title, above the contents (the simulated-data banner)."""
+    placed right under the title, above the contents (the simulated-data banner); ``print_header``: a
+    line printed at the top of every page (a CSS page margin box), e.g. SIMULATED DATA."""
     metas = "".join(f'<meta name="{esc(k)}" content="{esc(v)}">' for k, v in (meta or {}).items())
+    body_attr = f' class="{esc(body_class)}"' if body_class else ""
+    header = ""
+    if print_header:
+        quoted = print_header.replace("\\", "").replace('"', "'").replace("<", "").replace("\n", " ")
+        header = (f'<style>@page{{@top-center{{content:"{quoted}";color:#b00020;font-weight:700;'
+                  'font-family:system-ui,sans-serif;font-size:11pt}}}}</style>')
     nav = ""
     if toc:
         nav = "<nav><ul>" + "".join(f'<li><a href="#{esc(a)}">{esc(t)}</a></li>' for a, t in toc) + "</ul></nav>"
     return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
             f"<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">{metas}"
-            f"<title>{esc(title)}</title><style>{CSS}</style></head>\n<body>"
+            f"<title>{esc(title)}</title><style>{CSS}</style>{header}</head>\n"
+            f"<body{body_attr}>"
             f"<h1>{esc(title)}</h1>{top}{nav}{''.join(body_parts)}"
             f"<script>{SCRIPT}</script></body></html>\n")

@@ -32,6 +32,7 @@ from pipeline import __version__
 from pipeline.config import DEFAULT_CHARACTERISATION_OCCUPANT
 from pipeline.report import figures as F
 from pipeline.report import html as H
+from pipeline.report.findings import FINDINGS_FIGURES, findings_html
 from pipeline.stats.mixed import fit_counts
 from pipeline.io.layout import SIMULATED_FILE, is_simulated
 from pipeline.stages.common import summary as summary_line
@@ -355,7 +356,7 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
     summ = json.loads((out_dir / "summary.json").read_text(encoding="utf-8")) if (out_dir / "summary.json").exists() else None
     figdir = reports_dir / FIGURES
     figdir.mkdir(parents=True, exist_ok=True)
-    made, failed, fig_html = [], [], []
+    made, failed, fig_html = [], [], {}
     jobs = _figure_jobs(t, simulated, out_dir, p20_ratings)
     # a figure whose inputs (the tables it reads, the code, the settings) are those it was drawn from is not
     # drawn again; the others are drawn, in parallel when there are several
@@ -375,7 +376,7 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
         except FileNotFoundError as exc:  # drawn but gone: this figure's failure, redrawn next time
             failed.append((name, f"{type(exc).__name__}: {exc}"))
             continue
-        fig_html.append(H.figure(png, caption, name=name))
+        fig_html[name] = H.figure(png, caption, name=name)
         made.append(path)
         drawn[name] = keys[name]
     _write_figure_keys(figdir, drawn)
@@ -392,7 +393,7 @@ def run(raw_dir: Path | None, out_dir: Path, reports_dir: Path, config=None, *, 
             "redrawn": [jobs[i][0] for i in todo]}
 
 
-def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed: list[tuple[str, str]], *,
+def build_page(t: dict, summ: dict | None, c: dict, fig_html: dict[str, str], failed: list[tuple[str, str]], *,
                simulated: bool, raw_dir: Path | None, out_dir: Path, reports_dir: Path, key: str) -> str:
     """The HTML text of the report (pure apart from reading the optional reports/*.csv)."""
     parts, toc, top = [], [], ""
@@ -413,8 +414,11 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                      + H.esc(f"{len(failed)} figure(s) could not be drawn (the command exits with status 1 unless "
                                "--keep-going; the next run draws them again):")
                      + "</strong>" + H.bullets(f"{n}: {e}" for n, e in failed) + "</div>")
+    effects = _effects(reports_dir)
+    add("Findings", *findings_html(summ, effects, fig_html), anchor="findings")
     parts.append(H.paragraph(f"Ride-discomfort analysis of a four-post rig study (pipeline {__version__}). "
-                             f"Tables from {out_dir}; raw folder {raw_dir if raw_dir is not None else '(not given)'}."))
+                             f"Tables from {out_dir}; raw folder {raw_dir if raw_dir is not None else '(not given)'}. "
+                             "Every number in the Findings links to the table it came from (Tables and files)."))
 
     # counts
     kinds = [(f"runs: {k}", v) for k, v in c["runs_by_kind"].items()]
@@ -427,8 +431,10 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
         body.append(H.table(bs, caption="rejected and reported inputs by stage"))
     rej = t.get("rejected")
     if rej is not None and len(rej):
-        body.append(H.table(rej[["stage", "severity", "source", "location", "reason"]], max_rows=MAX_REJECTIONS,
-                            caption=f"first rejections and their reasons ({len(rej)} in rejected.parquet)"))
+        body.append(H.collapsed(f"the first {min(len(rej), MAX_REJECTIONS)} rejections and their reasons "
+                                f"({len(rej)} in rejected.parquet)",
+                                H.table(rej[["stage", "severity", "source", "location", "reason"]],
+                                        max_rows=MAX_REJECTIONS), open_=len(rej) <= 5))
     else:
         body.append(H.paragraph("No input was rejected or reported." if rej is not None
                                 else "rejected.parquet not found."))
@@ -453,7 +459,10 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                            "with a variance on the boundary (highlighted); "
                            + (f"{fc['not_fitted']} not fitted ({fc['why_not_fitted']})." if fc["not_fitted"]
                               else "every model fitted."))
-        add("Mixed-model fits", note, H.table(flagged.drop(columns="_flag").assign(flag=flagged["_flag"]), flag="flag"),
+        add("Mixed-model fits", note,
+            H.collapsed(f"every fit: {len(flagged)} models, their diagnostics (highlighted: not converged or on "
+                        "the boundary)",
+                        H.table(flagged.drop(columns="_flag").assign(flag=flagged["_flag"]), flag="flag")),
             anchor="fits")
     comp = t.get("measure_comparison")
     if comp is not None and len(comp):
@@ -467,7 +476,9 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                         "no participant reached it under that measure); contour: lowest acceleration giving the "
                         "contour rating, and its shape departure from the inverse ISO weighting (log10 RMS); "
                         "pooled slope: rating points per decade, 95 % interval. Heave is the same under all."),
-            H.table(comp.drop(columns=["sensitive_accel_ms2"], errors="ignore")), anchor="angular-measure")
+            H.collapsed(f"the comparison table ({len(comp)} rows)",
+                        H.table(comp.drop(columns=["sensitive_accel_ms2"], errors="ignore"))),
+            anchor="angular-measure")
     ofx, ofits = t.get("ordinal_fixed"), t.get("ordinal_fits")
     if ofx is not None and ofits is not None and fits is not None:
         lin = t.get("mixed_effects_fixed")
@@ -503,7 +514,9 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
         cols = ["mode", "frequency_hz", "road_input_ms2", "predicted_seat_rms_ms2", "thesis_seat_rms_ms2",
                 "predicted_dci", "thesis_dci", "diff", "extrapolated", "note"]
         add("Predicted discomfort index vs the thesis (Tables 7.2-7.4)",
-            H.paragraph(PREDICTED_REASON.format(source=source), "note"), H.table(pr[cols], flag="extrapolated"),
+            H.paragraph(PREDICTED_REASON.format(source=source), "note"),
+            H.collapsed(f"predicted DCI per mode and frequency ({len(pr)} rows; highlighted: extrapolated)",
+                        H.table(pr[cols], flag="extrapolated")),
             anchor="predicted")
     for name in EXTRA_CSV:
         p = reports_dir / name
@@ -513,7 +526,8 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                 keep = [c_ for c_ in ["model", "mode", "quantity", "thesis", "ours", "unit", "rel_diff",
                                       "within_tolerance", "source"] if c_ in mv.columns]
                 add("Dynamics models vs the thesis", H.paragraph(f"From reports/{name} (stage model-report)."),
-                    H.table(mv[keep] if keep else mv, flag=None), anchor="model-vs-thesis")
+                    H.collapsed(f"every compared quantity ({len(mv)} rows)", H.table(mv[keep] if keep else mv)),
+                    anchor="model-vs-thesis")
             except (OSError, ValueError, pd.errors.ParserError) as exc:
                 add("Dynamics models vs the thesis", H.paragraph(f"reports/{name} unreadable: {exc}", "note"),
                     anchor="model-vs-thesis")
@@ -523,13 +537,24 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
         add("Model vs measurement: the discrepancy workflow", *disc, anchor="discrepancy")
 
     # figures
-    fparts = list(fig_html)
+    inline = [n for n in FINDINGS_FIGURES if n in fig_html]
+    fparts = []
+    if inline:
+        fparts.append(H.paragraph("Shown in the Findings above: " + ", ".join(inline) + "."))
+    rest = [h for n, h in fig_html.items() if n not in inline]
+    if rest:
+        fparts.append('<div class="figure-grid">' + "".join(rest) + "</div>")
     if failed:
         fparts.insert(0, H.paragraph("Figures that could not be drawn: " +
                                      "; ".join(f"{n} ({e})" for n, e in failed), "note"))
-    if not fparts:
+    if not fig_html and not failed:
         fparts.append(H.paragraph("No figure: the statistics tables are missing.", "note"))
     add("Figures", *fparts, anchor="figures")
+
+    add("Tables and files", H.paragraph("Every table and figure this page is built from, with its row count; "
+                                        "hover a file for its provenance (stage, pipeline version, cache key, "
+                                        "sources). Links are relative to this page."),
+        _files_table(out_dir, reports_dir, fig_html), anchor="files")
 
     # provenance
     prov = _provenance_rows(out_dir)
@@ -541,7 +566,58 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: list[str], failed:
                                   "of their SHA-256, and its parameters."), H.table(prov), extra, anchor="provenance")
     title = "Ride-discomfort study report" + (" - SIMULATED DATA" if simulated else "")
     return H.page(title, parts, toc=toc, top=top, meta={"pipeline-cache-key": key, "pipeline-version": __version__,
-                                               "simulated": "yes" if simulated else "no"})
+                                               "simulated": "yes" if simulated else "no"},
+                  body_class="simulated" if simulated else "",
+                  print_header="SIMULATED DATA - not measurements of any car or person" if simulated else "")
+
+
+#: the files the Findings link to that are not Parquet tables of TABLES
+LINKED_FILES = {"summary": "summary.json", "effects": EFFECTS}
+
+
+def _effects(reports_dir: Path) -> dict | None:
+    try:
+        return json.loads((Path(reports_dir) / EFFECTS).read_text(encoding="utf-8"))
+    except (OSError, ValueError):
+        return None
+
+
+def _files_table(out_dir: Path, reports_dir: Path, fig_html: dict[str, str]) -> str:
+    """One row per table, summary, effects file and figure: ``id="table-<name>"`` (what the Findings link
+    to), a link relative to the page, the row count, provenance in the link's tooltip and a line."""
+    rows = []
+
+    def row(anchor: str, label: str, path: Path, n_rows: str, prov: dict | None, what: str) -> None:
+        href = os.path.relpath(path, reports_dir)
+        if prov:
+            srcs = prov.get("sources", [])
+            tip = (f"stage {prov.get('stage', '?')}, pipeline {prov.get('pipeline_version', '?')}, cache key "
+                   f"{str(prov.get('cache_key', ''))[:12]}, {len(srcs)} source file(s)")
+        else:
+            tip = "sha256 " + (sha256_file(path)[:12] if path.exists() else "(not written)")
+        link = (f'<a href="{H.esc(href)}" title="{H.esc(tip)}">{H.esc(label)}</a>' if path.exists()
+                else f"{H.esc(label)} (not written)")
+        rows.append(f'<tr id="table-{H.esc(anchor)}"><td>{link}</td><td class="num">{H.esc(n_rows)}</td>'
+                    f"<td>{H.esc(what)}</td><td>{H.esc(tip)}</td></tr>")
+
+    import pyarrow.parquet as pq
+    for t in TABLES:
+        p = out_dir / f"{t}.parquet"
+        n = str(pq.ParquetFile(p).metadata.num_rows) if p.exists() else ""
+        row(t, p.name, p, n, read_provenance(p) if p.exists() else None, "table")
+    for anchor, name in LINKED_FILES.items():
+        p = (out_dir if anchor == "summary" else reports_dir) / name
+        row(anchor, name, p, "", None, "the study's headline numbers" if anchor == "summary"
+            else "the discrepancy workflow's answer")
+    keys = _read_figure_keys(reports_dir / FIGURES)
+    for name in fig_html:
+        p = reports_dir / FIGURES / name
+        inputs = next((v for k, v in FIGURE_INPUTS.items() if name.startswith(k)), ())
+        tip_prov = {"stage": STAGE, "pipeline_version": __version__, "cache_key": keys.get(name, ""),
+                    "sources": list(inputs)}
+        row(f"figure-{name}", f"figures/{name}", p, "", tip_prov, "figure from " + (", ".join(inputs) or "every table"))
+    head = "<thead><tr><th>file</th><th>rows</th><th>what</th><th>provenance</th></tr></thead>"
+    return H.collapsed(f"{len(rows)} files", f'<table>{head}<tbody>{"".join(rows)}</tbody></table>', open_=True)
 
 
 def discrepancy_section(reports_dir: Path) -> list[str]:
@@ -583,10 +659,41 @@ def discrepancy_section(reports_dir: Path) -> list[str]:
                              caption="accepted effects, largest contribution first, with 95 % intervals"))
     parts.append(H.paragraph(f"{len(doc.get('rejected', []))} candidate evaluations rejected, each with its reason, "
                              f"in {EFFECTS}."))
+    figs = []
     for f in doc.get("files", []):
         if f.endswith(".png"):
             png = path.parent / f
             if png.exists():
-                parts.append(H.figure(png.read_bytes(), f"discrepancy: {Path(f).stem.replace('_re_', ' / ')}",
-                                      name=Path(f).name, file=f"{Path(EFFECTS).parent}/{f}"))
+                figs.append(H.figure(png.read_bytes(), discrepancy_caption(doc, Path(f).stem),
+                                     name=Path(f).name, file=f"{Path(EFFECTS).parent}/{f}"))
+    if figs:
+        parts.append('<div class="figure-grid">' + "".join(figs) + "</div>")
     return parts
+
+
+def _path_gap(gap: dict, mode: str, path: str) -> float | None:
+    """A path's gap in ``effects.json``'s ``by_path`` (keyed ``mode path`` or ``mode:path``)."""
+    for k, v in (gap.get("by_path") or {}).items():
+        if k.replace(":", " ").split() == [mode, path]:
+            return v
+    return None
+
+
+def discrepancy_caption(doc: dict, stem: str) -> str:
+    """What a discrepancy figure shows and how to read it, with the verdict on its path (``effects.json``)."""
+    noise = doc["noise"]["level"]
+    if stem == "gap_by_path":
+        return ("The gap per path - the RMS over frequencies of ln(|H_measured| / |H_model|) - of the nominal model "
+                "and after each accepted effect (bars, log scale), against the noise level (dashed line): a bar "
+                f"near the line is explained to within the measurement's noise ({noise:.4f} ln units). Verdict: "
+                f"{doc.get('verdict', '')}.")
+    mode, _, rest = stem.partition("_")
+    path = rest.replace("_re_", "/")
+    before, after = _path_gap(doc["baseline_gap"], mode, path), _path_gap(doc["final_gap"], mode, path)
+    on_path = (f" On this path the gap went from {before:.3f} to {after:.3f} ({before / noise:.1f} to "
+               f"{after / noise:.1f} x noise)." if before is not None and after is not None and noise else "")
+    return (f"{mode.capitalize()}, {path}: measured transmissibility magnitude (points, one colour per amplitude "
+            "level), the nominal integrated 10-DOF model (dashed) and the final model with the named effects "
+            "(solid); below, the log residual ln(measured / model) of both, with the noise band of +-2 sigma "
+            f"(grey): a solid line inside the band is explained.{on_path} Verdict of the study: "
+            f"{doc.get('verdict', '')}.")

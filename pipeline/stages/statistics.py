@@ -166,7 +166,7 @@ def compute(ratings: pd.DataFrame, rejected: pd.DataFrame | None, config: StudyC
     a = _analyses(rx, st, jobs)
     mixed = a["mixed"]
     summ = summary(curves, mixed["fixed"], mixed["variance"], mixed["fits"], counts_from(ratings, rejected),
-                   dci=a["dci"], contours=a["contours"], sensitive_accel_ms2=st.sensitive_accel_ms2)
+                   dci=a["dci"], contours=a["contours"], power=a["power"], sensitive_accel_ms2=st.sensitive_accel_ms2)
     summ["angular_measure"] = measure
     ordinal = ordinal_models(rx, min_participants=st.min_participants, n_quad=st.ordinal_quadrature_points,
                              accel=X, jobs=jobs)

@@ -44,6 +44,11 @@ which Wk is flat at its maximum; the lower of two equally near):
     iso_inverse_normalised = |W(f_ref)| / |W(f)|,
     contour_normalised     = a_R(f) / a_R(f_ref).
 
+Per frequency, ``departure_log10`` = log10(contour_normalised /
+iso_inverse_normalised): how far the contour lies above (> 0: more
+acceleration for the same rating, less sensitive than ISO says) or below the
+inverse weighting there, in log10 units (0.1 is a factor 1.26).
+
 Shape differences, per mode and rating level (columns repeated on its rows):
 
 - ``shape_rms_log10``: RMS over frequencies of
@@ -73,7 +78,7 @@ POWER_LAW_COLUMNS = ["participant", "mode", "frequency_hz", "exponent_n", "log10
 CONTOUR_COLUMNS = [
     "mode", "frequency_hz", "rating_level", "seat_rms_ms2", "ci_low", "ci_high", "log10_accel", "log10_accel_se",
     "extrapolated", "note", "iso_weighting", "iso_abs_w", "reference_hz", "iso_inverse_normalised",
-    "contour_normalised", "shape_rms_log10", "shape_rms_log10_free",
+    "contour_normalised", "departure_log10", "shape_rms_log10", "shape_rms_log10_free",
 ]
 
 
@@ -226,12 +231,13 @@ def contours(fixed: pd.DataFrame, fits: pd.DataFrame, ratings: pd.DataFrame | No
             e = np.log10(gl["seat_rms_ms2"] * gl["iso_abs_w"]).to_numpy(dtype=float)
             d, e = d[np.isfinite(d)], e[np.isfinite(e)]
             g.loc[gl.index, "contour_normalised"] = norm
+            g.loc[gl.index, "departure_log10"] = np.log10(norm / gl["iso_inverse_normalised"])
             g.loc[gl.index, "shape_rms_log10"] = float(np.sqrt(np.mean(d**2))) if len(d) > 1 else np.nan
             g.loc[gl.index, "shape_rms_log10_free"] = float(np.std(e)) if len(e) > 1 else np.nan
         parts.append(g)
     out = pd.concat(parts, ignore_index=True)[CONTOUR_COLUMNS]
     return out.astype({"extrapolated": bool, "reference_hz": float, "contour_normalised": float,
-                       "shape_rms_log10": float, "shape_rms_log10_free": float})
+                       "departure_log10": float, "shape_rms_log10": float, "shape_rms_log10_free": float})
 
 
 def shape_differences(contour_table: pd.DataFrame) -> pd.DataFrame:

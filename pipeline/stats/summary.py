@@ -10,6 +10,14 @@
   go to the lower frequency. ``most_sensitive_contour`` is the cross-check:
   the frequency whose rating-3 equal-discomfort contour needs the lowest
   acceleration (``contours``).
+- ``contour_vs_iso``: how that rating-3 contour departs from the inverse ISO
+  2631-1 weighting (both normalised at the reference frequency): its shape RMS
+  and the frequency of the largest departure with its log10 ratio
+  (``contours.departure_log10``; > 0: the contour needs more acceleration than
+  the weighting says, people are less sensitive there).
+- ``stevens_exponent``: the power-law exponent n (``power_law``, thesis Eq.
+  5.1) per person averaged over frequencies, its mean, SD, min and max over
+  people.
 - ``mean_rating_by_level``: the mean of every recorded rating at each level,
   over frequencies and participants, with its count;
 - ``pooled_slope``: the pooled mixed model's ``log10_accel`` term (the mean
@@ -118,9 +126,48 @@ def most_sensitive_contour(contours: pd.DataFrame | None, mode: str, level: floa
     return out
 
 
+def stevens_exponent(power: pd.DataFrame | None, mode: str) -> dict:
+    """Stevens' exponent of a mode over people (power_law): each person's exponent n (log10 rating on
+    log10 seat RMS, thesis Eq. 5.1) averaged over their frequencies, then the mean, SD (ddof 1), lowest
+    and highest over people."""
+    out = {"definition": "per person the mean over frequencies of the power-law exponent n (power_law); "
+                         "mean, SD (ddof 1), min and max over people", "mean": None, "sd": None, "min": None,
+           "max": None, "n_participants": 0}
+    if power is None or not len(power):
+        return out
+    p = power[(power["mode"] == mode) & (power["participant"] != "ALL")]
+    per_person = p.groupby("participant")["exponent_n"].mean().dropna()
+    if not len(per_person):
+        return out
+    out.update(mean=_num(per_person.mean()), sd=_num(per_person.std(ddof=1)) if len(per_person) > 1 else None,
+               min=_num(per_person.min()), max=_num(per_person.max()), n_participants=int(len(per_person)))
+    return out
+
+
+def contour_vs_iso(contours: pd.DataFrame | None, mode: str, level: float = 3.0) -> dict:
+    """How the mode's equal-discomfort contour at ``level`` departs from the inverse ISO 2631-1 weighting
+    (contours): its shape RMS (log10) and the frequency where the departure is largest."""
+    out = {"definition": f"contour of mean rating {level:g} against the inverse ISO weighting, both normalised "
+                         "at the reference frequency (contours: departure_log10 = log10 of their ratio)",
+           "rating_level": level, "iso_weighting": None, "reference_hz": None, "shape_rms_log10": None,
+           "largest_departure_hz": None, "largest_departure_log10": None}
+    if contours is None or not len(contours) or "departure_log10" not in contours:
+        return out
+    c = contours[(contours["mode"] == mode) & (contours["rating_level"] == level)]
+    d = c.dropna(subset=["departure_log10"])
+    if not len(c):
+        return out
+    out.update(iso_weighting=str(c["iso_weighting"].iloc[0]), reference_hz=_num(c["reference_hz"].iloc[0]),
+               shape_rms_log10=_num(c["shape_rms_log10"].iloc[0]))
+    if len(d):
+        row = d.loc[d["departure_log10"].abs().idxmax()]
+        out.update(largest_departure_hz=_num(row["frequency_hz"]), largest_departure_log10=_num(row["departure_log10"]))
+    return out
+
+
 def summary(curves: pd.DataFrame, fixed: pd.DataFrame, variance: pd.DataFrame, fits: pd.DataFrame,
             counts: Mapping, *, dci: pd.DataFrame | None = None, contours: pd.DataFrame | None = None,
-            sensitive_accel_ms2: float = 0.4) -> dict:
+            power: pd.DataFrame | None = None, sensitive_accel_ms2: float = 0.4) -> dict:
     """The headline numbers per mode (see the module notes); JSON-serialisable."""
     modes = sorted(set(curves["mode"]) | set(fits["mode"])) if len(curves) or len(fits) else []
     out: dict[str, Any] = {"schema": SCHEMA, "counts": dict(counts.get("overall", {})), "modes": {}}
@@ -152,6 +199,8 @@ def summary(curves: pd.DataFrame, fixed: pd.DataFrame, variance: pd.DataFrame, f
             "counts": dict(counts.get("modes", {}).get(mode, {})),
             "most_sensitive": most_sensitive(dci, mode, sensitive_accel_ms2),
             "most_sensitive_contour": most_sensitive_contour(contours, mode),
+            "contour_vs_iso": contour_vs_iso(contours, mode),
+            "stevens_exponent": stevens_exponent(power, mode),
             "mean_rating_by_level": by_level,
             "pooled_slope": ps,
             "slope_by_frequency": slopes,
