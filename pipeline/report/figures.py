@@ -28,6 +28,7 @@ from typing import Sequence
 
 import numpy as np
 import pandas as pd
+from scipy.stats import t as student_t
 
 MODES = ("heave", "pitch", "roll")
 WATERMARK = "SIMULATED DATA"
@@ -175,8 +176,15 @@ def plot_dci_by_frequency(dci: pd.DataFrame, out_png, *, simulated: bool = False
         for i, a in enumerate(accels):
             da = d[np.isclose(d["seat_rms_ms2"], a)].sort_values("frequency_hz")
             if da["mean_rating"].notna().any():
-                ax.plot(da["frequency_hz"], da["mean_rating"], "-o", ms=4,
-                        color=cmap(i / max(len(accels) - 1, 1) * 0.85), label=f"{a:g} m/s$^2$")
+                col = cmap(i / max(len(accels) - 1, 1) * 0.85)
+                ax.plot(da["frequency_hz"], da["mean_rating"], "-o", ms=4, color=col, label=f"{a:g} m/s$^2$")
+                if {"sd_rating", "n_participants"} <= set(da.columns):
+                    # the 95 % interval of the mean over people (t, n - 1 degrees of freedom), where n >= 2
+                    n = da["n_participants"].to_numpy(float)
+                    half = np.where(n >= 2, student_t.ppf(0.975, np.maximum(n - 1, 1)) * da["sd_rating"].to_numpy(float)
+                                    / np.sqrt(np.maximum(n, 1)), np.nan)
+                    m = da["mean_rating"].to_numpy(float)
+                    ax.fill_between(da["frequency_hz"], m - half, m + half, color=col, alpha=0.13, lw=0)
         if not len(d) or not d["mean_rating"].notna().any():
             _empty(ax)
         else:
@@ -184,9 +192,11 @@ def plot_dci_by_frequency(dci: pd.DataFrame, out_png, *, simulated: bool = False
         ax.set_title(mode)
         ax.set_xlabel("frequency (Hz)")
         ax.grid(True, alpha=0.3)
+        ax.set_ylim(0.5, 6.0)  # the rating scale (1-5, half points above): a wide band does not rescale it
     axes[0].set_ylabel("mean discomfort rating")
     return _finish(fig, out_png, "discomfort against frequency at fixed seat RMS acceleration "
-                   "(each person interpolated in log acceleration within their range)", simulated)
+                   "(each person interpolated in log acceleration within their range; bands: 95 % interval "
+                   "of the mean)", simulated)
 
 
 def plot_fixed_effects(fixed: pd.DataFrame, out_png, *, term: str = "log10_accel", simulated: bool = False) -> Path:
@@ -297,7 +307,12 @@ def plot_contours(contours: pd.DataFrame, out_png, *, simulated: bool = False) -
         for lvl, g in cm.groupby("rating_level"):
             g = g.sort_values("frequency_hz")
             ok = g["contour_normalised"].notna()
-            ax.plot(g["frequency_hz"][ok], g["contour_normalised"][ok], "-o", ms=4, label=f"rating {lvl:g}")
+            line, = ax.plot(g["frequency_hz"][ok], g["contour_normalised"][ok], "-o", ms=4, label=f"rating {lvl:g}")
+            if {"ci_low", "ci_high", "seat_rms_ms2"} <= set(g.columns):
+                # the contour's 95 % interval at each frequency, on the same normalised scale
+                scale = g["contour_normalised"] / g["seat_rms_ms2"]
+                ax.fill_between(g["frequency_hz"][ok], (g["ci_low"] * scale)[ok], (g["ci_high"] * scale)[ok],
+                                color=line.get_color(), alpha=0.13, lw=0)
             ex = g[ok & g["extrapolated"].astype(bool)]
             if len(ex):
                 ax.plot(ex["frequency_hz"], ex["contour_normalised"], "x", color="k", ms=8)
@@ -316,7 +331,7 @@ def plot_contours(contours: pd.DataFrame, out_png, *, simulated: bool = False) -
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("seat RMS for equal rating / value at reference")
     return _finish(fig, out_png, "equal-discomfort contours against the inverse ISO 2631-1 weighting "
-                   "(x: extrapolated)", simulated)
+                   "(bands: 95 % interval; x: extrapolated)", simulated)
 
 
 def plot_predicted_dci(predicted: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:

@@ -177,8 +177,10 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
     if t.get("dci_by_frequency") is not None:
         jobs.append(("dci_by_frequency.png",
                      "Mean rating at fixed seat RMS accelerations (0.1-1.0 m/s^2) against frequency, each person "
-                     "interpolated in log acceleration within their own measured range; reproduces thesis Figs "
-                     "5.29-5.34 (one line per acceleration instead of one figure each).",
+                     "interpolated in log acceleration within their own measured range; the bands are the 95 % "
+                     "intervals of the mean over people (t, n - 1), so a peak is a finding where its band clears "
+                     "its neighbours'; reproduces thesis Figs 5.29-5.34 (one line per acceleration instead of one "
+                     "figure each).",
                      lambda p: F.plot_dci_by_frequency(t["dci_by_frequency"], p, **sim)))
     if t.get("mixed_effects_fixed") is not None:
         jobs.append(("fixed_effects_slope.png",
@@ -194,7 +196,9 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
         jobs.append(("contours_vs_iso.png",
                      "Equal-discomfort contours (seat RMS giving ratings 2, 3, 4; normalised at the reference "
                      "frequency) against the inverse ISO 2631-1 weighting (Wk heave, We pitch/roll), normalised the "
-                     "same way; beyond the thesis.",
+                     "same way; bands: each contour's 95 % interval at each frequency (from the per-frequency "
+                     "model). Where a contour lies above the dashed line people are less sensitive than the "
+                     "weighting says; beyond the thesis.",
                      lambda p: F.plot_contours(t["contours"], p, **sim)))
     if all(t.get(k) is not None for k in ("ordinal_fixed", "ordinal_thresholds", "ordinal_fits")):
         jobs.append(("ordinal_probabilities.png",
