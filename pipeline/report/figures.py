@@ -270,6 +270,66 @@ def plot_ordinal_probabilities(fixed: pd.DataFrame, thresholds: pd.DataFrame, fi
     return _finish(fig, out_png, "ordinal mixed model: predicted probability of each rating", simulated)
 
 
+def plot_residual_check(residuals: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
+    """The pooled mixed model's residual check per mode: residuals against fitted values (top) and a
+    normal Q-Q plot of the residuals standardised by their SD (bottom; the line is y = x)."""
+    from scipy.stats import norm
+
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(13, 7.0))
+    for j, mode in enumerate(MODES):
+        r = residuals[residuals["mode"] == mode] if len(residuals) else residuals
+        top, bot = axes[0][j], axes[1][j]
+        if not len(r):
+            _empty(top)
+            _empty(bot)
+        else:
+            top.scatter(r["fitted"], r["residual"], s=8, alpha=0.5, color="tab:blue")
+            top.axhline(0, color="k", lw=0.8)
+            z = np.sort(r["residual"].to_numpy(float))
+            sd = float(np.std(z, ddof=1)) if len(z) > 1 else np.nan
+            q = norm.ppf((np.arange(1, len(z) + 1) - 0.5) / len(z))  # Blom-type plotting positions
+            bot.plot(q, z / sd, "o", ms=3, color="tab:blue")
+            lim = float(np.nanmax(np.abs(np.r_[q, z / sd]))) if len(z) else 1.0
+            bot.plot([-lim, lim], [-lim, lim], "k--", lw=1)
+        top.set_title(f"{mode}: residual against fitted")
+        top.set_xlabel("fitted rating")
+        top.set_ylabel("residual (rating points)")
+        bot.set_title(f"{mode}: normal Q-Q")
+        bot.set_xlabel("normal quantile")
+        bot.set_ylabel("residual / SD")
+        for ax in (top, bot):
+            ax.grid(True, alpha=0.3)
+    return _finish(fig, out_png, "pooled mixed model: residual check (conditional residuals)", simulated)
+
+
+def plot_caterpillar(random: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
+    """Each participant's predicted random effects of the pooled model per mode (intercept, and slope
+    where fitted), sorted, with +-1.96 conditional SD."""
+    plt = pyplot()
+    effects = [e for e in ("participant_intercept", "participant_log10_accel")
+               if len(random) and (random["effect"] == e).any()] or ["participant_intercept"]
+    fig, axes = plt.subplots(len(effects), 3, figsize=(13, 3.2 * len(effects) + 0.8), squeeze=False)
+    for i, effect in enumerate(effects):
+        for j, mode in enumerate(MODES):
+            ax = axes[i][j]
+            r = random[(random["mode"] == mode) & (random["effect"] == effect)] if len(random) else random
+            if not len(r):
+                _empty(ax)
+            else:
+                r = r.sort_values("estimate")
+                y = np.arange(len(r))
+                ax.errorbar(r["estimate"], y, xerr=1.96 * r["conditional_sd"].to_numpy(float), fmt="o", ms=4,
+                            capsize=2, color="tab:blue")
+                ax.set_yticks(y, r["participant"], fontsize=6 if len(r) > 12 else 8)
+                ax.axvline(0, color="k", lw=0.8)
+            unit = "rating points" if effect == "participant_intercept" else "rating points per decade"
+            ax.set_title(f"{mode}: {effect.replace('participant_', 'participant ')}", fontsize=9)
+            ax.set_xlabel(f"predicted effect ({unit})")
+            ax.grid(True, axis="x", alpha=0.3)
+    return _finish(fig, out_png, "pooled mixed model: participant random effects (+-1.96 conditional SD)", simulated)
+
+
 def plot_variance_components(variance: pd.DataFrame, out_png, *, simulated: bool = False) -> Path:
     """Per-frequency variance components (random intercept, slope, residual) against frequency."""
     plt = pyplot()

@@ -161,7 +161,7 @@ LEDGER = "out:rejected.parquet"
 # pipeline.stages.statistics.TABLES, written out so that the command line starts without the statistics
 # libraries (tests/stages/test_registry.py checks that the two agree)
 _STATS_TABLES = ("discomfort_curves", "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance",
-                 "mixed_effects_fits", "power_law", "contours", "measure_comparison", "ordinal_fixed",
+                 "mixed_effects_fits", "mixed_effects_residuals", "mixed_effects_random", "power_law", "contours", "measure_comparison", "ordinal_fixed",
                  "ordinal_thresholds", "ordinal_fits")
 
 STAGES: tuple[Stage, ...] = (

@@ -42,7 +42,8 @@ STAGE = "report"
 INDEX = "index.html"
 FIGURES = "figures"
 TABLES = ("runs", "channels", "trial_metrics", "transmissibility", "ratings", "rejected", "discomfort_curves",
-          "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance", "mixed_effects_fits", "power_law",
+          "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance", "mixed_effects_fits",
+          "mixed_effects_residuals", "mixed_effects_random", "power_law",
           "contours", "predicted_dci", "measure_comparison", "ordinal_fixed", "ordinal_thresholds", "ordinal_fits")
 #: reports/ files shown when present (stage model-report)
 EXTRA_CSV = ("model_vs_thesis.csv",)
@@ -187,6 +188,20 @@ def _figure_jobs(t: dict, simulated: bool, out_dir: Path,
                      "Mixed-model slope of rating on centred log10 seat RMS (rating per decade) per frequency with "
                      "95 % intervals, and the pooled model's slope; beyond the thesis (no thesis figure).",
                      lambda p: F.plot_fixed_effects(t["mixed_effects_fixed"], p, **sim)))
+    checks = (  # a reviewer's checks of the pooled mixed model
+        ("mixed_effects_residuals", "residual_check.png",
+         "Residual check of the pooled mixed model per mode: each rating's residual against its fitted value (top; "
+         "a funnel or a curve would say the model's form or its constant variance is wrong - the rating scale's "
+         "ends bound the residuals, which gives the diagonal edges) and a normal Q-Q plot of the residuals over "
+         "their SD (bottom; points on the dashed line are normal); beyond the thesis.", F.plot_residual_check),
+        ("mixed_effects_random", "participant_effects.png",
+         "Caterpillar plot: each participant's predicted random intercept (and slope, where the pooled model has "
+         "one) with +-1.96 conditional SD, sorted; people whose interval clears zero rate systematically higher or "
+         "lower (or grow faster or slower with acceleration) than the typical person; beyond the thesis.",
+         F.plot_caterpillar))
+    for table, name, caption, plot in checks:
+        if t.get(table) is not None and len(t[table]):
+            jobs.append((name, caption, lambda p, d=t[table], plot=plot: plot(d, p, **sim)))
     if t.get("mixed_effects_variance") is not None:
         jobs.append(("variance_components.png",
                      "Variance components of the per-frequency mixed models (participant intercept, slope, "
@@ -269,6 +284,8 @@ FIGURE_INPUTS = {
     "dci_by_frequency.png": ("dci_by_frequency.parquet",),
     "fixed_effects_slope.png": ("mixed_effects_fixed.parquet",),
     "variance_components.png": ("mixed_effects_variance.parquet",),
+    "residual_check.png": ("mixed_effects_residuals.parquet",),
+    "participant_effects.png": ("mixed_effects_random.parquet",),
     "contours_vs_iso.png": ("contours.parquet",),
     "ordinal_probabilities.png": ("ordinal_fixed.parquet", "ordinal_thresholds.parquet", "ordinal_fits.parquet"),
     "predicted_dci.png": ("predicted_dci.parquet",),

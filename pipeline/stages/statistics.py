@@ -10,6 +10,8 @@ provenance (``pipeline.tables``):
 ``mixed_effects_fixed.parquet`` fixed effects of the per-frequency and pooled mixed models
 ``mixed_effects_variance...``   their variance components
 ``mixed_effects_fits.parquet``  one row of diagnostics per model
+``mixed_effects_residuals...``  the pooled models' fitted value and residual of each rating
+``mixed_effects_random...``     the pooled models' predicted participant effects, conditional SDs
 ``power_law.parquet``           Stevens' power law per participant, mode, frequency (+ ``ALL``)
 ``contours.parquet``            equal-discomfort contours against 1/|W(f)| (ISO 2631-1)
 ``measure_comparison.parquet``  per mode and angular measure: most sensitive frequency, contour, slope
@@ -56,7 +58,7 @@ from pipeline.tables import (atomic_write_bytes, cache_key, is_current, provenan
 STAGE = "statistics"
 INPUT = "ratings.parquet"
 TABLES = ("discomfort_curves", "dci_by_frequency", "mixed_effects_fixed", "mixed_effects_variance",
-          "mixed_effects_fits", "power_law", "contours", "measure_comparison", "ordinal_fixed", "ordinal_thresholds",
+          "mixed_effects_fits", "mixed_effects_residuals", "mixed_effects_random", "power_law", "contours", "measure_comparison", "ordinal_fixed", "ordinal_thresholds",
           "ordinal_fits")
 SUMMARY = "summary.json"
 
@@ -183,6 +185,7 @@ def compute(ratings: pd.DataFrame, rejected: pd.DataFrame | None, config: StudyC
                                     sorted(angular["mode"].unique()))
     tables = {"discomfort_curves": curves, "dci_by_frequency": a["dci"], "mixed_effects_fixed": mixed["fixed"],
               "mixed_effects_variance": mixed["variance"], "mixed_effects_fits": mixed["fits"],
+              "mixed_effects_residuals": mixed["residuals"], "mixed_effects_random": mixed["random"],
               "power_law": a["power"], "contours": a["contours"],
               "measure_comparison": pd.DataFrame(compared, columns=COMPARISON_COLUMNS),
               "ordinal_fixed": ordinal["fixed"], "ordinal_thresholds": ordinal["thresholds"],

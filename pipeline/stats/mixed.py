@@ -114,6 +114,10 @@ SERIAL_BELOW = 500  # ratings: smaller studies are fitted in this process whatev
 FIXED_COLUMNS = ["mode", "scope", "frequency_hz", "term", "estimate", "std_error", "df", "ci_low", "ci_high",
                  "p_value", "cov_intercept"]
 VARIANCE_COLUMNS = ["mode", "scope", "frequency_hz", "component", "variance", "std_dev", "correlation"]
+#: the pooled model's rows: each rating's fitted value and residual (conditional on the participant's
+#: predicted effects), and each participant's predicted random effects with their conditional SDs
+RESIDUAL_COLUMNS = ["mode", "participant", "frequency_hz", "level", "rating", "fitted", "residual"]
+RANDOM_COLUMNS = ["mode", "participant", "effect", "estimate", "conditional_sd"]
 FITS_COLUMNS = [
     "mode", "scope", "frequency_hz", "status", "reason", "n_obs", "n_groups", "n_frequencies", "method",
     "log_likelihood", "ml_log_likelihood", "aic", "converged", "boundary", "boundary_components", "optimiser",
@@ -576,7 +580,7 @@ def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float,
                "re_structure": "", "warnings": "", "log10_accel_centre": centre, "lrt_stat": np.nan,
                "lrt_p": np.nan, "covariates": ",".join(covariates), "covariates_lrt_stat": np.nan,
                "covariates_lrt_df": 0, "covariates_lrt_p": np.nan}
-    out = {"fixed": [], "variance": [], "fits": [fit_row]}
+    out = {"fixed": [], "variance": [], "fits": [fit_row], "residuals": [], "random": []}
 
     def skip(reason):
         fit_row.update(status="skipped", reason="; ".join([reason, *notes]))
@@ -603,7 +607,7 @@ def fit_model(data: pd.DataFrame, *, mode: str, scope: str, frequency_hz: float,
                     notes=notes, optimisers=optimisers, ml_refits=ml_refits)
     except Exception as err:  # a design statsmodels or patsy cannot build: said so, never raised
         fit_row.update(status="failed", reason="; ".join([f"{type(err).__name__}: {err}", *notes]))
-        out["fixed"], out["variance"] = [], []
+        out["fixed"], out["variance"], out["residuals"], out["random"] = [], [], [], []
         return out
 
 
@@ -705,7 +709,36 @@ def _fit(data, out, fit_row, base, *, scope, freqs, n_groups, covariates, notes,
                   participant_frequency=bool(vc_names), covariates=covariates)
     out["fixed"] = _fixed_rows(res, base, dfs)
     out["variance"] = _variance_rows(res, base, re_names, vc_names)
+    if pooled:
+        out["residuals"], out["random"] = _residual_rows(res, data, base["mode"]), _random_rows(res, base["mode"])
     return out
+
+
+def _residual_rows(res, data: pd.DataFrame, mode: str) -> list[dict]:
+    """Each rating's fitted value (fixed part plus its participant's predicted effects) and residual."""
+    fitted = np.asarray(res.fittedvalues, dtype=float)
+    rating = data["rating"].to_numpy(dtype=float)
+    return [{"mode": mode, "participant": p, "frequency_hz": float(f), "level": int(lv), "rating": float(r),
+             "fitted": float(fv), "residual": float(r - fv)}
+            for p, f, lv, r, fv in zip(data["participant"], data["frequency_hz"], data["level"], rating, fitted)]
+
+
+def _random_rows(res, mode: str) -> list[dict]:
+    """Each participant's predicted (conditional mode) intercept and slope effects with their conditional
+    SDs (statsmodels ``random_effects`` and ``random_effects_cov``); the participant-by-frequency
+    components are left out (one per frequency, for the caterpillar plot too many)."""
+    names = {"Group": "participant_intercept", SLOPE: f"participant_{SLOPE}"}
+    rows = []
+    covs = res.random_effects_cov
+    for participant, effects in res.random_effects.items():
+        cov = covs.get(participant)
+        for key, label in names.items():
+            if key not in effects.index:
+                continue
+            var = float(cov.loc[key, key]) if cov is not None and key in cov.index else np.nan
+            rows.append({"mode": mode, "participant": str(participant), "effect": label,
+                         "estimate": float(effects[key]), "conditional_sd": float(np.sqrt(max(var, 0.0)))})
+    return rows
 
 
 def model_tasks(ratings: pd.DataFrame, keep: list[str], per_frequency: bool, pooled: bool, extra: tuple) -> list:
@@ -757,9 +790,10 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
                  ml_refits: bool = True) -> dict[str, pd.DataFrame]:
     """Every per-frequency and pooled model of every mode in ``ratings``.
 
-    Returns ``{"fixed": ..., "variance": ..., "fits": ...}`` (the tables
-    ``mixed_effects_fixed``, ``mixed_effects_variance``, ``mixed_effects_fits``;
-    columns :data:`FIXED_COLUMNS`, :data:`VARIANCE_COLUMNS`, :data:`FITS_COLUMNS`;
+    Returns ``{"fixed": ..., "variance": ..., "fits": ..., "residuals": ..., "random": ...}`` (the tables
+    ``mixed_effects_fixed``, ``mixed_effects_variance``, ``mixed_effects_fits``, and of the pooled models
+    ``mixed_effects_residuals``, ``mixed_effects_random``; columns :data:`FIXED_COLUMNS`,
+    :data:`VARIANCE_COLUMNS`, :data:`FITS_COLUMNS`, :data:`RESIDUAL_COLUMNS`, :data:`RANDOM_COLUMNS`;
     ``frequency_hz`` is NaN for pooled rows). Every (mode, frequency) present
     in ``ratings`` gets a fits row, also one whose every rating is missing.
     ``jobs`` > 1 fits the models in that many processes
@@ -776,9 +810,12 @@ def mixed_models(ratings: pd.DataFrame, covariates=(), min_participants: int = 3
                         (covariates, min_participants, optimisers, accel, ml_refits))
     if len(ratings) < SERIAL_BELOW:
         jobs = 1  # starting worker processes (each imports statsmodels, ~1 s) costs more than these fits
-    rows = fit_all(_fit_task, tasks, ("fixed", "variance", "fits"), jobs=jobs, desc="mixed models")
+    rows = fit_all(_fit_task, tasks, ("fixed", "variance", "fits", "residuals", "random"), jobs=jobs,
+                   desc="mixed models")
     fixed, variance, fits = rows["fixed"], rows["variance"], rows["fits"]
     return {
+        "residuals": pd.DataFrame(rows["residuals"], columns=RESIDUAL_COLUMNS),
+        "random": pd.DataFrame(rows["random"], columns=RANDOM_COLUMNS),
         "fixed": frame(fixed, FIXED_COLUMNS),
         "variance": frame(variance, VARIANCE_COLUMNS),
         "fits": frame(fits, FITS_COLUMNS, {"n_obs": "int64", "n_groups": "int64", "n_frequencies": "int64",

@@ -55,6 +55,10 @@ def test_statistics_figures(synthetic_tables, tmp_path):
     _check(F.plot_dci_by_frequency(t["dci_by_frequency"], tmp_path / "dci.png"), 13, 4.0)
     _check(F.plot_fixed_effects(t["mixed_effects_fixed"], tmp_path / "fixed.png"), 13, 4.0)
     _check(F.plot_variance_components(t["mixed_effects_variance"], tmp_path / "var.png"), 13, 4.0)
+    _check(F.plot_residual_check(t["mixed_effects_residuals"], tmp_path / "resid.png"), 13, 7.0)
+    n_effects = t["mixed_effects_random"]["effect"].nunique()
+    _check(F.plot_caterpillar(t["mixed_effects_random"], tmp_path / "cat.png"), 13, 3.2 * n_effects + 0.8)
+    assert len(t["mixed_effects_residuals"]) == t["mixed_effects_fits"].query("scope == 'pooled'")["n_obs"].sum()
     _check(F.plot_contours(t["contours"], tmp_path / "cont.png", simulated=True), 13, 4.0)
 
 
@@ -63,6 +67,8 @@ def test_empty_tables_still_draw(synthetic_tables, tmp_path):
     _read_png(F.plot_dci_by_frequency(t["dci_by_frequency"], tmp_path / "dci.png"))
     _read_png(F.plot_fixed_effects(t["mixed_effects_fixed"], tmp_path / "fixed.png"))
     _read_png(F.plot_contours(t["contours"], tmp_path / "cont.png"))
+    _read_png(F.plot_residual_check(t["mixed_effects_residuals"], tmp_path / "resid.png"))
+    _read_png(F.plot_caterpillar(t["mixed_effects_random"], tmp_path / "cat.png"))
     _read_png(F.plot_ratings_vs_seat(t["discomfort_curves"].assign(participant=[], rating=[], seat_rms_ms2=[]),
                                      t["discomfort_curves"], "heave", [], tmp_path / "r.png"))
 

@@ -257,3 +257,29 @@ def test_reml_only_fits_have_the_same_estimates_and_say_what_is_missing(sim):
     assert ok.any() and reml["fits"].loc[ok, ["lrt_stat", "aic", "ml_log_likelihood"]].isna().all().all()
     assert reml["fits"].loc[ok, "reason"].str.contains("ML refits not done").all()
     assert full["fits"].loc[ok, "aic"].notna().all()
+
+
+def test_pooled_residuals_and_participant_effects_are_the_random_intercept_blups(sim):
+    """One frequency, a random intercept only (the slope variance is 0): each participant's predicted
+    effect is the shrunken mean residual n s_u^2 / (n s_u^2 + s^2) (ybar_i - xbar_i' beta) and its
+    conditional variance s_u^2 s^2 / (n s_u^2 + s^2), with the fit's own variance estimates (the
+    textbook BLUP of the balanced one-way random-effects model); fitted + residual = rating."""
+    d = sim(3, participants=10, sd_slope=0.0, common_noise=True)
+    m = mixed_models(d, per_frequency=False, pooled=True)
+    assert m["fits"].iloc[0]["re_structure"].startswith("intercept ("), m["fits"].iloc[0]["re_structure"]
+    res, rnd = m["residuals"], m["random"]
+    assert len(res) == len(d) and set(rnd["effect"]) == {"participant_intercept"} and len(rnd) == 10
+    np.testing.assert_allclose(res["fitted"] + res["residual"], res["rating"], atol=1e-12)
+    var = m["variance"].set_index("component")["variance"]
+    su2, s2 = var["participant_intercept"], var["residual"]
+    fx = m["fixed"].set_index("term")["estimate"]
+    x = np.log10(d["seat_rms_ms2"]) - np.log10(d["seat_rms_ms2"]).mean()
+    fixed_part = fx["Intercept"] + fx["log10_accel"] * x
+    n = d.groupby("participant").size().iloc[0]
+    shrink = n * su2 / (n * su2 + s2)
+    blup = (d["rating"] - fixed_part).groupby(d["participant"]).mean() * shrink
+    got = rnd.set_index("participant")["estimate"]
+    np.testing.assert_allclose(got.loc[blup.index], blup, rtol=1e-4, atol=1e-6)
+    np.testing.assert_allclose(rnd["conditional_sd"], np.sqrt(su2 * s2 / (n * su2 + s2)), rtol=1e-4)
+    # and the fitted values are the fixed part plus each person's effect
+    np.testing.assert_allclose(res["fitted"], fixed_part + d["participant"].map(got), atol=1e-6)
