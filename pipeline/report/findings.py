@@ -21,7 +21,7 @@ from pipeline.report.html import esc
 __all__ = ["lookup", "number", "findings_html", "FINDINGS_FIGURES"]
 
 #: the figures that carry the findings, shown inline in the Findings section (in this order)
-FINDINGS_FIGURES = ("dci_by_frequency.png", "contours_vs_iso.png", "fixed_effects_slope.png")
+FINDINGS_FIGURES = ("dci_by_frequency.png", "contours_vs_iso.png", "fixed_effects_slope.png", "gap_by_path.png")
 
 
 def lookup(doc: Mapping, path: str) -> Any:

@@ -436,7 +436,8 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: dict[str, str], fa
                                "--keep-going; the next run draws them again):")
                      + "</strong>" + H.bullets(f"{n}: {e}" for n, e in failed) + "</div>")
     effects = _effects(reports_dir)
-    add("Findings", *findings_html(summ, effects, fig_html), anchor="findings")
+    disc_figs = discrepancy_figures(reports_dir, effects)
+    add("Findings", *findings_html(summ, effects, {**fig_html, **disc_figs}), anchor="findings")
     parts.append(H.paragraph(f"Ride-discomfort analysis of a four-post rig study (pipeline {__version__}). "
                              f"Tables from {out_dir}; raw folder {raw_dir if raw_dir is not None else '(not given)'}. "
                              "Every number in the Findings links to the table it came from (Tables and files)."))
@@ -553,7 +554,7 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: dict[str, str], fa
                 add("Dynamics models vs the thesis", H.paragraph(f"reports/{name} unreadable: {exc}", "note"),
                     anchor="model-vs-thesis")
 
-    disc = discrepancy_section(reports_dir)
+    disc = discrepancy_section(reports_dir, skip=tuple(disc_figs))
     if disc:
         add("Model vs measurement: the discrepancy workflow", *disc, anchor="discrepancy")
 
@@ -562,9 +563,14 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: dict[str, str], fa
     fparts = []
     if inline:
         fparts.append(H.paragraph("Shown in the Findings above: " + ", ".join(inline) + "."))
-    rest = [h for n, h in fig_html.items() if n not in inline]
-    if rest:
-        fparts.append('<div class="figure-grid">' + "".join(rest) + "</div>")
+    rest = {n: h for n, h in fig_html.items() if n not in inline}
+    for mode in F.MODES:  # each mode's own figures together, then those of every mode
+        mine = [h for n, h in rest.items() if n.endswith(f"_{mode}.png")]
+        if mine:
+            fparts.append(f"<h3>{H.esc(mode.capitalize())}</h3>" + '<div class="figure-grid">' + "".join(mine) + "</div>")
+    common = [h for n, h in rest.items() if not any(n.endswith(f"_{m}.png") for m in F.MODES)]
+    if common:
+        fparts.append("<h3>All modes</h3>" + '<div class="figure-grid">' + "".join(common) + "</div>")
     if failed:
         fparts.insert(0, H.paragraph("Figures that could not be drawn: " +
                                      "; ".join(f"{n} ({e})" for n, e in failed), "note"))
@@ -641,8 +647,20 @@ def _files_table(out_dir: Path, reports_dir: Path, fig_html: dict[str, str]) -> 
     return H.collapsed(f"{len(rows)} files", f'<table>{head}<tbody>{"".join(rows)}</tbody></table>', open_=True)
 
 
-def discrepancy_section(reports_dir: Path) -> list[str]:
-    """The HTML parts of the discrepancy section from ``reports/discrepancy/effects.json`` ([] if absent)."""
+def discrepancy_figures(reports_dir: Path, doc: dict | None) -> dict[str, str]:
+    """The discrepancy figure the Findings show (the gap per path), by file name."""
+    out = {}
+    for f in (doc or {}).get("files", []):
+        png = Path(reports_dir) / Path(EFFECTS).parent / f
+        if Path(f).name == "gap_by_path.png" and png.exists():
+            out[Path(f).name] = H.figure(png.read_bytes(), discrepancy_caption(doc, Path(f).stem), name=Path(f).name,
+                                         file=f"{Path(EFFECTS).parent}/{f}")
+    return out
+
+
+def discrepancy_section(reports_dir: Path, skip: tuple[str, ...] = ()) -> list[str]:
+    """The HTML parts of the discrepancy section from ``reports/discrepancy/effects.json`` ([] if absent);
+    ``skip``: figure file names shown elsewhere (in the Findings)."""
     from pipeline.discrepancy.report import alternative_text, parameter_text
 
     path = Path(reports_dir) / EFFECTS
@@ -681,8 +699,10 @@ def discrepancy_section(reports_dir: Path) -> list[str]:
     parts.append(H.paragraph(f"{len(doc.get('rejected', []))} candidate evaluations rejected, each with its reason, "
                              f"in {EFFECTS}."))
     figs = []
+    if skip:
+        parts.append(H.paragraph("Shown in the Findings above: " + ", ".join(skip) + "."))
     for f in doc.get("files", []):
-        if f.endswith(".png"):
+        if f.endswith(".png") and Path(f).name not in skip:
             png = path.parent / f
             if png.exists():
                 figs.append(H.figure(png.read_bytes(), discrepancy_caption(doc, Path(f).stem),
