@@ -40,7 +40,8 @@ def computed(toy):
 
 def test_every_table_is_written_with_provenance(computed, capsys):
     raw, out, result = computed
-    assert result["tables"] == 12 and result["models"] == 4 + 3
+    assert result["tables"] == 14 and result["models"] == 4 + 3  # 13 tables and summary.json
+    assert (out / "mixed_effects_residuals.parquet").exists() and (out / "mixed_effects_random.parquet").exists()
     ratings_sha = sha256_file(out / "ratings.parquet")
     keys = set()
     for t in TABLES:

@@ -67,8 +67,9 @@ def ours() -> dict[str, pd.DataFrame]:
     """mixed_models on every data set, the tables stacked with a ``dataset`` column (fitted once)."""
     out: dict[str, list] = {"fixed": [], "variance": [], "fits": []}
     for ds in DATASETS:
-        for name, table in mixed_models(ratings(ds)).items():
-            out[name].append(table.assign(dataset=ds))
+        fitted = mixed_models(ratings(ds))
+        for name in out:  # the tables lme4 also gives (not the residuals and predicted effects)
+            out[name].append(fitted[name].assign(dataset=ds))
     return {k: pd.concat(v, ignore_index=True) for k, v in out.items()}
 
 
