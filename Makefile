@@ -97,7 +97,7 @@ discrepancy: transmissibility
 # suite, the mixed-model recovery) in one process that prints their tables and runs its own workers.
 test: install
 	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
-	$(PY) -m pytest -q -m slow -n 2 --dist loadfile -rP
+	$(PY) -m pytest -q -m slow -s
 
 bench: install
 	$(PY) bench/bench_stages.py
