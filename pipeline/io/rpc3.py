@@ -51,11 +51,8 @@ def _header(data: bytes, src: str) -> dict[str, str]:
     records = []
 
     def record(i: int) -> tuple[str, str]:
-        raw = data[i * RECORD:(i + 1) * RECORD]
-        try:
-            return raw[:KEY].decode("latin-1").strip(" \0"), raw[KEY:].decode("latin-1").strip(" \0")
-        except UnicodeDecodeError:  # latin-1 decodes every byte; kept for clarity
-            raise InputError(src, f"header record {i + 1}", "not text") from None
+        raw = data[i * RECORD:(i + 1) * RECORD]  # latin-1 decodes every byte: no decoding error to catch
+        return raw[:KEY].decode("latin-1").strip(" \0"), raw[KEY:].decode("latin-1").strip(" \0")
 
     for i, want in enumerate(("FORMAT", "NUM_HEADER_BLOCKS", "NUM_PARAMS")):
         key, value = record(i)

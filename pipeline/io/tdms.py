@@ -64,7 +64,7 @@ def read(data: bytes, source: str, select: Callable[[RecordedChannel], bool] | N
             tdms = nptdms.TdmsFile.read(io.BytesIO(data))
         except Exception as err:  # noqa: BLE001 - npTDMS raises many kinds for a damaged file
             raise InputError(source, "", f"cannot read as TDMS (damaged or truncated?): {type(err).__name__}: {err}") from None
-        if warned:
+        if warned:  # TdmsFile.read reads every channel here, so every warning is known now
             raise InputError(source, "", f"damaged or truncated TDMS file: {warned[0]}")
         chans, available, started = [], [], None
         for group in tdms.groups():
@@ -88,8 +88,6 @@ def read(data: bytes, source: str, select: Callable[[RecordedChannel], bool] | N
                 values = np.asarray(channel[:])
                 if values.ndim != 1 or values.dtype.kind not in "fiub":
                     raise InputError(source, loc, f"not a numeric signal (dtype {values.dtype})")
-                if warned:
-                    raise InputError(source, loc, f"damaged or truncated TDMS file: {warned[0]}")
                 started = started or _iso(props.get("wf_start_time"))
                 chans.append(RecordedChannel(channel.name, unit, 1.0 / step, values.astype(np.float64),
                                              float(props.get("wf_start_offset", 0.0) or 0.0), path))

@@ -249,32 +249,29 @@ def recording_jobs(layout: RawLayout) -> tuple[list[tuple[Path, RecordingJob]], 
     rels = {layout.relative(p): p for p in layout.recordings}
     errors: list[InputError] = []
     sources, params = [], {}
-    cmap = sheet = None
+    parsed: dict[str, object] = {}  # kind -> the channel map or the run sheet read
     problems = []
-    for path, what, reader in ((layout.channel_map, "channels.toml", read_channel_map),
-                               (layout.run_sheet, "runs.csv", read_run_sheet)):
+    for kind, path, what, doc, reader in (("channel_map", layout.channel_map, "channels.toml", "channel-map",
+                                           read_channel_map),
+                                          ("run_sheet", layout.run_sheet, "runs.csv", "run-sheet", read_run_sheet)):
         if path is None:
-            doc = "channel-map" if what == "channels.toml" else "run-sheet"
             here = [p.name for p in layout.root.iterdir() if p.is_file()] if layout.root.is_dir() else []
             problems.append(InputError(what, "", f"missing: the recordings under recordings/ need {what} in the raw "
                                        f"folder beside them (docs/formats/{doc}.md){did_you_mean(what, here, 0.7)}"))
             continue
         try:
-            parsed = reader(path, layout.relative(path))
+            parsed[kind] = reader(path, layout.relative(path))
         except InputError as err:
             problems.append(err)
             continue
-        sources.append({"path": layout.relative(path), "sha256": parsed.sha256})
-        params[f"{'channel_map' if what == 'channels.toml' else 'run_sheet'}_sha256"] = parsed.sha256
-        if what == "channels.toml":
-            cmap = parsed
-        else:
-            sheet = parsed
+        sources.append({"path": layout.relative(path), "sha256": parsed[kind].sha256})
+        params[f"{kind}_sha256"] = parsed[kind].sha256
     if problems:  # no run of a recording can be made: each is rejected with every reason
         reason = "; ".join(str(e) for e in problems)
         for rel in rels:
             errors.append(InputError(rel, "", f"not read: {reason}"))
         return [], rejection_rows(errors, STAGE), sources, params
+    cmap, sheet = parsed["channel_map"], parsed["run_sheet"]
     errors.extend(sheet.errors)
     jobs, named = [], set()
     for row in sheet.rows:

@@ -6,12 +6,18 @@ them into ``recordings/session-2024-03-01.mf4`` by asammdf, under the names a lo
 them; ``channels.toml`` says what each is and ``runs.csv`` where each run starts and ends. The pad
 drive is not in the run sheet: the pipeline measures it from the pad displacement channels.
 
-    .venv/bin/python docs/formats/examples/mts-mdf4/make_example.py   # rewrites recordings/ and runs.csv
+    .venv/bin/python docs/formats/examples/mts-mdf4/make_example.py OUT
+
+writes the whole example into ``OUT``, a folder that must not exist or be empty (raw data is never
+overwritten: ``pipeline.io.layout.new_raw_folder``), with this folder's channels.toml, README.md,
+SIMULATED.txt and this script beside what it generates; the committed example is such an ``OUT``.
 """
 
 from __future__ import annotations
 
 import csv
+import shutil
+import sys
 import tempfile
 from datetime import datetime, timedelta, timezone
 from pathlib import Path
@@ -19,7 +25,9 @@ from pathlib import Path
 import numpy as np
 from asammdf import MDF, Signal
 
+from pipeline.errors import InputError
 from pipeline.io.dynosoft import read_export
+from pipeline.io.layout import new_raw_folder
 from pipeline.simulate.toy import write_toy_study
 
 HERE = Path(__file__).parent
@@ -33,7 +41,7 @@ REST_S = 2.0
 START = datetime(2024, 3, 1, 9, 30, tzinfo=timezone.utc)
 
 
-def main() -> None:
+def write(out: Path) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         raw = Path(tmp) / "raw"
         write_toy_study(raw, participants=1, seed=11, frequencies={"heave": (2.0,)}, characterisation_hz=(1.0, 2.5, 5.0))
@@ -57,14 +65,26 @@ def main() -> None:
     mdf.header.start_time = START
     mdf.append([Signal(np.concatenate(v).astype(np.float32), time, name=name, unit=units[name])
                 for name, v in pieces.items()])
-    (HERE / "recordings").mkdir(exist_ok=True)
-    mdf.save(HERE / "recordings" / "session-2024-03-01.mf4", overwrite=True)
+    (out / "recordings").mkdir()
+    mdf.save(out / "recordings" / "session-2024-03-01.mf4")
     mdf.close()
-    with open(HERE / "runs.csv", "w", newline="", encoding="utf-8") as f:
+    for name in ("channels.toml", "README.md", "SIMULATED.txt", Path(__file__).name):
+        shutil.copy(HERE / name, out / name)
+    with open(out / "runs.csv", "w", newline="", encoding="utf-8") as f:
         w = csv.DictWriter(f, fieldnames=list(rows[0]))
         w.writeheader()
         w.writerows(rows)
 
 
+def main(argv: list[str]) -> None:
+    if len(argv) != 1:
+        raise SystemExit("usage: make_example.py OUT (a folder that does not exist or is empty)")
+    try:
+        with new_raw_folder(argv[0]) as staging:
+            write(staging)
+    except InputError as err:
+        raise SystemExit(f"error: {err}") from None
+
+
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
