@@ -27,6 +27,7 @@ from typing import Callable
 
 import numpy as np
 import pandas as pd
+import pyarrow.parquet as pq
 
 from pipeline import __version__
 from pipeline.config import DEFAULT_CHARACTERISATION_OCCUPANT
@@ -598,8 +599,9 @@ def build_page(t: dict, summ: dict | None, c: dict, fig_html: dict[str, str], fa
                   print_header="SIMULATED DATA - not measurements of any car or person" if simulated else "")
 
 
-#: the files the Findings link to that are not Parquet tables of TABLES
-LINKED_FILES = {"summary": "summary.json", "effects": EFFECTS}
+#: the files the Findings link to that are not Parquet tables of TABLES: anchor -> (file, folder, what)
+LINKED_FILES = {"summary": ("summary.json", "out", "the study's headline numbers"),
+                "effects": (EFFECTS, "reports", "the discrepancy workflow's answer")}
 
 
 def _effects(reports_dir: Path) -> dict | None:
@@ -627,15 +629,12 @@ def _files_table(out_dir: Path, reports_dir: Path, fig_html: dict[str, str]) -> 
         rows.append(f'<tr id="table-{H.esc(anchor)}"><td>{link}</td><td class="num">{H.esc(n_rows)}</td>'
                     f"<td>{H.esc(what)}</td><td>{H.esc(tip)}</td></tr>")
 
-    import pyarrow.parquet as pq
     for t in TABLES:
         p = out_dir / f"{t}.parquet"
         n = str(pq.ParquetFile(p).metadata.num_rows) if p.exists() else ""
         row(t, p.name, p, n, read_provenance(p) if p.exists() else None, "table")
-    for anchor, name in LINKED_FILES.items():
-        p = (out_dir if anchor == "summary" else reports_dir) / name
-        row(anchor, name, p, "", None, "the study's headline numbers" if anchor == "summary"
-            else "the discrepancy workflow's answer")
+    for anchor, (name, folder, what) in LINKED_FILES.items():
+        row(anchor, name, (out_dir if folder == "out" else reports_dir) / name, "", None, what)
     keys = _read_figure_keys(reports_dir / FIGURES)
     for name in fig_html:
         p = reports_dir / FIGURES / name
