@@ -1,0 +1,244 @@
+"""Time response of a model with Coulomb friction: Jenkins elements integrated in the time domain.
+
+A Jenkins element is a Coulomb slider (slip force ``F``, N) in series with a linear spring
+(stiffness ``k``, N/m) between two points; it is the elastic-perfectly-plastic hysteresis
+element (Jenkins 1962; Iwan 1966).  In a car it is a strut's seal and guide friction, acting
+through the rubber of the strut's top mount: while the slider sticks the strut carries the extra
+stiffness ``k``; once the force reaches ``F`` it slides and transmits ``F``.  The slider is exact
+Coulomb (no smoothing of the sign function); the spring in series is physics, not
+regularisation, and it is what keeps a sticking strut from becoming a rigid link.
+
+Element force (tension positive, N) with the element's extension ``e = g . x`` (m; ``g`` over the
+DOFs from :meth:`Assembled.point_gradient`, end ``a`` minus end ``b``): ``f = k (e - s)``,
+``|f| <= F``, the slip ``s`` changes only while ``|f| = F``, in the direction of ``f``.  Its
+generalised force on the model is ``-g f``: ``M x'' + C x' + K x = B_k u + B_c u' - G^T f``.
+
+Integration (:func:`jenkins_time_response`)
+--------------------------------------------
+The system is linear in the pads and in the element forces: one state-space model with both as
+inputs (the model's own, :mod:`pipeline.dynamics.response`), discretised exactly (matrix
+exponential) for pads on the cubic spline through their samples (as
+:func:`pipeline.dynamics.time_response` with ``hold='cubic'``) and forces linear over each step
+(first-order hold), advanced step by step for a batch of runs at once.  At each step the return mapping of
+elastoplasticity gives the new force from the extension increment,
+``f1 = clip(f0 + k (e1 - e0), -F, F)``; ``e1`` itself depends on ``f1`` through the force
+response over the step (``e1 = e_pred + W f1``, ``W`` (p, p)), solved by fixed-point iteration
+(it contracts by ``|k W|``, about ``k h^2 / (2 m)``: below 1 % at 1 ms with a 30 kg wheel and a
+0.6 MN/m spring).  The one approximation is the linear hold of the force inside a step in which
+the element switches between sticking and sliding (first order in the step there, exact
+elsewhere); the step is the sample interval, so pass inputs at a fine rate (the simulated study
+integrates at 1 kHz and keeps every fifth sample).  Checked in the tests against the linear
+responses at ``F = 0`` (the pads alone) and ``F -> infinity`` (the springs added), against the
+analytic hysteresis loop, and against an independent stiff-ODE integration.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from scipy.interpolate import CubicSpline
+
+from .assembly import Assembled, Point
+from .response import _discretise, _output_system, _state_space
+
+BLOCK = 256  # steps whose pad terms and outputs are computed in one product
+
+
+@dataclass(frozen=True)
+class JenkinsElement:
+    """A Coulomb slider (``slip_force_n``, N) in series with a spring (``stiffness_n_per_m``, N/m)
+    between points ``a`` and ``b`` of the model's bodies (vertical extension: ``a`` minus ``b``)."""
+
+    name: str
+    a: Point
+    b: Point
+    slip_force_n: float
+    stiffness_n_per_m: float
+
+    def __post_init__(self):
+        for label, v in (("slip_force_n", self.slip_force_n), ("stiffness_n_per_m", self.stiffness_n_per_m)):
+            if not (math.isfinite(float(v)) and float(v) >= 0):
+                raise ValueError(f"Jenkins element {self.name!r}: {label} must be finite and >= 0, got {v}")
+        if self.slip_force_n > 0 and self.stiffness_n_per_m <= 0:
+            raise ValueError(f"Jenkins element {self.name!r}: a slider needs a spring in series "
+                             "(stiffness_n_per_m > 0)")
+
+
+def element_gradients(asm: Assembled, elements: Sequence[JenkinsElement]) -> np.ndarray:
+    """(p, n) gradients over the DOFs of each element's extension (end ``a`` minus end ``b``).
+
+    The elements join bodies of the model; an end on a pad (an input) is refused, since the
+    forces would then act on the rig rather than on the model's DOFs.
+    """
+    rows = []
+    for el in elements:
+        ga, ha = asm.point_gradient(el.a)
+        gb, hb = asm.point_gradient(el.b)
+        if np.any(ha) or np.any(hb):
+            raise ValueError(f"Jenkins element {el.name!r}: both ends must be on bodies of the model, not on inputs")
+        rows.append(ga - gb)
+    return np.array(rows, dtype=float).reshape(len(rows), asm.n)
+
+
+def describing_stiffness(amplitude_m, slip_force_n, stiffness_n_per_m) -> np.ndarray:
+    """Complex describing-function stiffness (N/m) of a Jenkins element for a sine extension.
+
+    First harmonic of the steady force for an extension ``a cos(w t)`` (elastic-perfectly-plastic
+    element; Caughey 1960's bilinear hysteresis with zero post-yield stiffness): with the yield
+    extension ``x_y = F / k``, for ``a <= x_y`` the element sticks (``k``); for ``a > x_y``, with
+    ``cos(beta) = 1 - 2 x_y / a``, the storage part is ``(k / pi) (beta - sin(2 beta) / 2)`` and the
+    loss part ``4 F (a - x_y) / (pi a^2)`` (the loop's area ``4 F (a - x_y)`` over ``pi a^2``).
+    Independent of frequency (rate-independent hysteresis).  The arguments broadcast (one
+    value per element); an element without slip force (``F = 0``) or spring gives 0.
+    """
+    a, F, k = np.broadcast_arrays(np.abs(np.asarray(amplitude_m, dtype=float)),
+                                  np.asarray(slip_force_n, dtype=float), np.asarray(stiffness_n_per_m, dtype=float))
+    active = (F > 0) & (k > 0)
+    xy = np.where(active, F / np.where(active, k, 1.0), np.inf)
+    slide = active & (a > xy)
+    aa = np.where(slide, a, 1.0)
+    beta = np.arccos(np.where(slide, 1.0 - 2.0 * xy / aa, 1.0))
+    sliding = k / math.pi * (beta - 0.5 * np.sin(2 * beta)) + 1j * 4 * F * (aa - np.where(slide, xy, 0.0)) / (
+        math.pi * aa * aa)
+    return np.where(slide, sliding, np.where(active, k + 0j, 0j))
+
+
+@dataclass(frozen=True)
+class FrictionResponse:
+    """Outputs (name -> (B, n) arrays, of ``kind``) and element forces ``forces`` (B, n, p), N,
+    and element extensions ``extensions`` (B, n, p), m, at the samples; ``iterations``: the most
+    fixed-point iterations any step needed."""
+
+    outputs: dict
+    forces: np.ndarray
+    extensions: np.ndarray
+    iterations: int
+
+
+def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements: Sequence[JenkinsElement],
+                          outputs: Sequence[str], kind: str = "acceleration", tol_n: float = 1e-4,
+                          max_iterations: int = 100) -> FrictionResponse:
+    """Response of ``asm`` with Jenkins friction elements to sampled pad displacement histories.
+
+    ``pad_displacements``: (n, m) or a batch (B, n, m) in m (columns in the order of
+    ``asm.inputs``), sampled at ``fs`` (Hz), which is also the integration step ``1 / fs``: pass
+    a fine rate (1 kHz for a rig's 0-20 Hz).  Between samples the pads follow the not-a-knot
+    cubic spline through them (as :func:`time_response` with ``hold='cubic'``; at 1 kHz its
+    error is below 1e-6 up to 15 Hz).  Every run starts at rest, in static equilibrium with
+    its first sample, with the elements unstressed.  ``outputs``: names in ``asm.outputs``;
+    ``kind``: 'displacement', 'velocity' or 'acceleration' (SI units).  ``tol_n``: convergence
+    of the per-step force iteration (N).  Returns a :class:`FrictionResponse`; with every slip
+    force zero it is the linear :func:`time_response`.  Raises ``RuntimeError`` if a step's
+    iteration does not converge.
+    """
+    u = np.asarray(pad_displacements, dtype=float)
+    single = u.ndim == 2
+    if single:
+        u = u[None]
+    m = len(asm.inputs)
+    if u.ndim != 3 or u.shape[2] != m or u.shape[1] < 4:
+        raise ValueError(f"pad displacements must be (n, {m}) or (B, n, {m}) with n >= 4, "
+                         f"got shape {np.shape(pad_displacements)}")
+    if not np.all(np.isfinite(u)):
+        raise ValueError("pad displacements contain NaN or infinite values")
+    B, n, _ = u.shape
+    names = list(outputs)
+    p = len(elements)
+    G = element_gradients(asm, elements)
+    F = np.array([float(e.slip_force_n) for e in elements])
+    k = np.array([float(e.stiffness_n_per_m) if e.slip_force_n > 0 else 0.0 for e in elements])
+    h = 1.0 / float(fs)
+
+    # One state space for the pads and the element forces (-G^T f) as inputs: the pads on a cubic
+    # (their spline's derivatives at each step's start), the forces on a linear hold.
+    zero_f = np.zeros(p)
+    both = {o: replace(om, nu0=np.concatenate([om.nu0, zero_f]), nu1=np.concatenate([om.nu1, zero_f]))
+            for o, om in asm.outputs.items() if o in names}
+    asm_c = replace(asm, B_k=np.hstack([asm.B_k, -G.T]), B_c=np.hstack([asm.B_c, np.zeros((asm.n, p))]),
+                    inputs=tuple(asm.inputs) + tuple(e.name for e in elements), outputs=both)
+    osys = _output_system(asm_c, names, kind)
+    if np.any(osys["Dv"][:, m:]) or np.any(osys["Dw"][:, m:]):
+        raise ValueError(f"outputs {names} of {asm.name!r} depend on the rate of the friction forces "
+                         "(a massless junction on an element); not supported")
+    ss = _state_space(asm_c)
+    Ne, N = osys["Ne"], ss["N"]
+    Ex = np.zeros((p, Ne))
+    Ex[:, :N] = G @ ss["PX"]
+    Phi, Gj = _discretise(osys["A"], osys["Bu"], osys["Bv"], h, 3)
+    Gpad = np.vstack([g[:, :m].T for g in Gj])       # (4m, Ne): the pads' u and 3 derivatives at a step's start
+    G0, G1 = Gj[0][:, m:], Gj[1][:, m:]
+    T0T, T1T = (G0 - G1 / h).T, (G1 / h).T           # s1 = Phi s0 + pads + T0 f0 + T1 f1
+    PhiT, ExT, CyT = Phi.T, Ex.T, osys["Cy"].T
+    W = Ex @ (G1 / h)                                 # e1 = e_pred + W f1
+    WT = W.T
+    kW = (k[:, None] * W).T                           # (f @ kW)[i] = k_i (W f)_i
+    DuT, DvT, DwT, DfT = (osys["Du"][:, :m].T, osys["Dv"][:, :m].T, osys["Dw"][:, :m].T,
+                          osys["Du"][:, m:].T)
+
+    t = np.arange(n) * h
+    u_t = u.transpose(1, 0, 2)                        # (n, B, m)
+    c = CubicSpline(t, u_t, axis=0).c                 # (4, n-1, B, m): u = c0 tau^3 + c1 tau^2 + c2 tau + c3
+    d1 = np.concatenate([c[2], c[2][-1:] + 2 * c[1][-1:] * h + 3 * c[0][-1:] * h * h])
+    d2 = np.concatenate([2 * c[1], 2 * c[1][-1:] + 6 * c[0][-1:] * h])
+    s = np.zeros((B, Ne))
+    if np.any(u[:, 0]):                               # static equilibrium with the first sample
+        s = np.linalg.lstsq(osys["A"], -(osys["Bu"][:, :m] @ u[:, 0].T), rcond=None)[0].T
+    Y = np.empty((n, B, len(names)))
+    Fo = np.zeros((n, B, p))
+    E = np.zeros((n, B, p))
+    f = np.zeros((B, p))
+    E[0] = s @ ExT
+    lo, hi = -F, F
+    friction = bool(np.any(F > 0))
+    worst = 0
+    block = np.empty((BLOCK + 1, B, Ne))
+    block[0] = s
+    start = 0
+    for j0 in range(0, n - 1, BLOCK):
+        j1 = min(j0 + BLOCK, n - 1)
+        # the pads' share of the steps j -> j + 1 for j in j0 .. j1 - 1
+        D = np.concatenate([c[3][j0:j1], c[2][j0:j1], 2 * c[1][j0:j1], 6 * c[0][j0:j1]], axis=2)
+        drive = D @ Gpad                              # (steps, B, Ne)
+        for j in range(j0, j1):
+            pred = s @ PhiT + drive[j - j0]
+            if friction:
+                pred += f @ T0T
+                e_pred = pred @ ExT
+                base = f + k * (e_pred - E[j])
+                f1 = np.minimum(np.maximum(base + f @ kW, lo), hi)
+                for it in range(1, max_iterations + 1):
+                    f2 = np.minimum(np.maximum(base + f1 @ kW, lo), hi)
+                    change = np.abs(f2 - f1).max()
+                    f1 = f2
+                    if change <= tol_n:
+                        break
+                else:
+                    raise RuntimeError(f"{asm.name}: friction force iteration did not converge at "
+                                       f"t = {(j + 1) * h:.4f} s (change {change:.3g} N)")
+                worst = max(worst, it)
+                s = pred + f1 @ T1T
+                E[j + 1] = e_pred + f1 @ WT
+                f = f1
+                Fo[j + 1] = f
+            else:
+                s = pred
+                E[j + 1] = s @ ExT
+            block[j + 1 - start] = s
+        # outputs of the samples start .. j1 from their states and the inputs there
+        rows = slice(start, j1 + 1)
+        Y[rows] = (block[:j1 + 1 - start] @ CyT + u_t[rows] @ DuT + d1[rows] @ DvT + d2[rows] @ DwT
+                   + Fo[rows] @ DfT)
+        block[0] = s
+        start = j1
+    out = {o: Y[:, :, i].T.copy() for i, o in enumerate(names)}
+    res = FrictionResponse(out, Fo.transpose(1, 0, 2).copy(), E.transpose(1, 0, 2).copy(), worst)
+    return _unbatch(res) if single else res
+
+
+def _unbatch(res: FrictionResponse) -> FrictionResponse:
+    return FrictionResponse({o: v[0] for o, v in res.outputs.items()}, res.forces[0], res.extensions[0],
+                            res.iterations)

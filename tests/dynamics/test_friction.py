@@ -1,0 +1,160 @@
+"""Jenkins friction elements in the time domain (pipeline.dynamics.friction), against truths of their own.
+
+- no slip force: the linear time response exactly;
+- a slip force never reached: the linear model with the element's spring added;
+- a rate-independent element: the steady loop is the elastic-perfectly-plastic parallelogram with
+  the area 4 F (a - F/k), and the force never exceeds F;
+- the describing stiffness against the first harmonic of that loop computed here by hand;
+- the step: halving it leaves the friction's third harmonic where it was.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from pipeline.dynamics import Body, Connection, ModelSpec, Point, assemble, time_response
+from pipeline.dynamics.friction import (JenkinsElement, describing_stiffness, element_gradients,
+                                        jenkins_time_response)
+
+
+def quarter_car(tyre_damping: float = 0.0):
+    """A quarter car on one pad: wheel (35 kg) on a tyre (200 kN/m), body (300 kg) on a strut
+    (25 kN/m, 1200 N s/m).  Outputs: body and wheel points."""
+    bodies = [Body("body", 300.0), Body("wheel", 35.0)]
+    cons = [Connection("tyre", Point.input("pad"), Point("wheel"), 200000.0, tyre_damping),
+            Connection("strut", Point("wheel"), Point("body"), 25000.0, 1200.0)]
+    spec = ModelSpec("quarter_car", bodies, cons, ("pad",), {"body": Point("body"), "wheel": Point("wheel")}, {},
+                     "test quarter car", {}, {}, [])
+    return assemble(spec)
+
+
+def strut(F: float, k: float = 400000.0) -> JenkinsElement:
+    return JenkinsElement("friction", Point("body"), Point("wheel"), F, k)
+
+
+def sine(f_hz: float, amplitude_m: float, duration_s: float, fs: float, ramp_s: float = 1.0):
+    t = np.arange(int(round(duration_s * fs)) + 1) / fs
+    env = np.where(t < ramp_s, 0.5 * (1 - np.cos(np.pi * np.minimum(t, ramp_s) / ramp_s)), 1.0)
+    return t, (amplitude_m * env * np.sin(2 * np.pi * f_hz * t))[:, None]
+
+
+def harmonic(y: np.ndarray, t: np.ndarray, f_hz: float, m: int, periods: int) -> complex:
+    """Complex amplitude of harmonic m over the last ``periods`` whole periods (rectangle rule on a
+    uniform grid holding an integer number of periods)."""
+    n = int(round(periods / f_hz * (1 / (t[1] - t[0]))))
+    tt, yy = t[-n:], y[-n:]
+    return complex(2 / n * np.sum(yy * np.exp(-2j * np.pi * m * f_hz * tt)))
+
+
+def test_no_slip_force_is_the_linear_response():
+    asm = quarter_car()
+    t, u = sine(3.0, 0.005, 6.0, 1000.0)
+    lin = time_response(asm, u, 1000.0, ["body", "wheel"], hold="cubic")
+    res = jenkins_time_response(asm, u, 1000.0, [strut(0.0)], ["body", "wheel"])
+    for o in ("body", "wheel"):   # two exact discretisations of the same spline input
+        assert np.abs(res.outputs[o] - lin[o]).max() < 1e-9 * np.abs(lin[o]).max()
+    assert not res.forces.any()
+
+
+def test_a_slip_force_never_reached_is_the_spring_in_series_added():
+    asm = quarter_car()
+    k = 400000.0
+    t, u = sine(4.0, 0.004, 5.0, 1000.0)
+    res = jenkins_time_response(asm, u, 1000.0, [strut(1e9, k)], ["body", "wheel"])
+    g = element_gradients(asm, [strut(1e9, k)])
+    stiff = replace(asm, K=asm.K + k * g.T @ g)
+    ref = time_response(stiff, u, 1000.0, ["body", "wheel"], hold="cubic")
+    scale = np.abs(ref["body"]).max()
+    assert np.abs(res.outputs["body"] - ref["body"]).max() < 2e-4 * scale
+    # and it is not the model without the spring
+    plain = time_response(asm, u, 1000.0, ["body"], hold="cubic")
+    assert np.abs(plain["body"] - ref["body"]).max() > 0.05 * scale
+
+
+@pytest.mark.parametrize("F, k", [(60.0, 400000.0), (150.0, 150000.0)])
+def test_steady_loop_is_elastic_perfectly_plastic(F, k):
+    asm = quarter_car()
+    f_hz = 2.0
+    t, u = sine(f_hz, 0.01, 8.0, 1000.0)
+    res = jenkins_time_response(asm, u, 1000.0, [strut(F, k)], ["body"], kind="displacement")
+    e, f = res.extensions[:, 0], res.forces[:, 0]
+    assert np.abs(f).max() <= F * (1 + 1e-12)
+    assert np.abs(f).max() == pytest.approx(F)          # it does slide
+    last = t >= t[-1] - 1 / f_hz                         # one steady period
+    a = (e[last].max() - e[last].min()) / 2
+    assert a > 2 * F / k
+    area = abs(np.sum(0.5 * (f[last][1:] + f[last][:-1]) * np.diff(e[last])))
+    assert area == pytest.approx(4 * F * (a - F / k), rel=0.02)
+    # while it sticks the force follows the extension with the spring's rate
+    stick = (np.abs(f[1:]) < 0.95 * F) & (np.abs(f[:-1]) < 0.95 * F)
+    rate = np.diff(f)[stick] / np.diff(e)[stick]
+    assert np.median(rate) == pytest.approx(k, rel=1e-6)
+
+
+def loop_first_harmonic(a: float, F: float, k: float, steps: int = 200000) -> complex:
+    """First harmonic of the steady force for an extension a cos(theta), computed by hand: two
+    cycles of the stick/slip rule on a fine grid, coefficient from the second."""
+    th = np.linspace(0.0, 4 * np.pi, 2 * steps + 1)
+    e = a * np.cos(th)
+    f = np.empty_like(e)
+    slip = 0.0
+    for i, ei in enumerate(e):
+        trial = k * (ei - slip)
+        if trial > F:
+            slip = ei - F / k
+        elif trial < -F:
+            slip = ei + F / k
+        f[i] = k * (ei - slip)
+    th2, f2 = th[steps:-1], f[steps:-1]
+    c = 2 / steps * np.sum(f2 * np.exp(-1j * th2))       # f = Re(D a e^{i theta}) gives c = D a
+    return complex(c) / a
+
+
+@pytest.mark.parametrize("ratio", [0.5, 1.0, 1.3, 3.0, 20.0])
+def test_describing_stiffness_is_the_loops_first_harmonic(ratio):
+    F, k = 100.0, 500000.0
+    a = ratio * F / k
+    assert complex(describing_stiffness(a, F, k)) == pytest.approx(loop_first_harmonic(a, F, k), rel=2e-3, abs=1.0)
+
+
+def test_describing_stiffness_limits():
+    F, k = 100.0, 500000.0
+    assert describing_stiffness(0.5 * F / k, F, k) == pytest.approx(k)
+    big = 1000 * F / k
+    d = complex(describing_stiffness(big, F, k))
+    assert d.imag == pytest.approx(4 * F / (math.pi * big), rel=2e-3)   # pure Coulomb: 4 F / (pi a)
+    assert d.real < 0.01 * k
+    assert describing_stiffness(1e-3, 0.0, k) == 0
+
+
+def test_halving_the_step_keeps_the_third_harmonic():
+    asm = quarter_car(tyre_damping=50.0)
+    f_hz, out = 2.0, {}
+    for fs in (1000.0, 2000.0):
+        t, u = sine(f_hz, 0.006, 8.0, fs)
+        y = jenkins_time_response(asm, u, fs, [strut(120.0, 600000.0)], ["body"]).outputs["body"]
+        out[fs] = abs(harmonic(y, t, f_hz, 3, 4)) / abs(harmonic(y, t, f_hz, 1, 4))
+    assert out[1000.0] > 0.01
+    assert out[1000.0] == pytest.approx(out[2000.0], rel=0.02)
+
+
+def test_batch_equals_runs_one_by_one_and_bad_input_is_refused():
+    asm = quarter_car()
+    t, u1 = sine(2.0, 0.006, 4.0, 1000.0)
+    _, u2 = sine(5.0, 0.002, 4.0, 1000.0)
+    el = [strut(80.0)]
+    both = jenkins_time_response(asm, np.stack([u1, u2]), 1000.0, el, ["body"])
+    one = jenkins_time_response(asm, u2, 1000.0, el, ["body"])
+    # the same up to the per-step force iteration's tolerance (a batch iterates until every run converged)
+    scale = np.abs(one.outputs["body"]).max()
+    assert np.abs(both.outputs["body"][1] - one.outputs["body"]).max() < 1e-8 * scale
+    with pytest.raises(ValueError, match="pad displacements"):
+        jenkins_time_response(asm, u1[:, 0], 1000.0, el, ["body"])
+    with pytest.raises(ValueError, match="spring in series"):
+        JenkinsElement("x", Point("body"), Point("wheel"), 10.0, 0.0)
+    with pytest.raises(ValueError, match="on bodies"):
+        element_gradients(asm, [JenkinsElement("x", Point("body"), Point.input("pad"), 10.0, 1e5)])
