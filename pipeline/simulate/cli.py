@@ -25,6 +25,9 @@ def add_subcommands(subparsers) -> None:
                    help="comma-separated participant ids to write (of the first N), e.g. P20 with --participants 20")
     p.add_argument("--exposures-only", action="store_true",
                    help="write no characterisation runs (e.g. for P20 alone beside Table 5.1)")
+    p.add_argument("--characterisation-levels", default=None, metavar="MM_S[,MM_S...]",
+                   help="peak pad velocities (mm/s) of the characterisation runs, e.g. 40,80 for studies that "
+                        "want the amplitude dependence observable (default 80, the thesis's protocol)")
     p.add_argument("--toy", action="store_true",
                    help="the small closed-form toy study instead (two SDOFs; a test fixture, default 2 participants)")
     p.set_defaults(func=run_simulate_study)
@@ -42,6 +45,8 @@ def run_simulate_study(args: argparse.Namespace) -> int:
         raise InputError("--participants", "", f"must be between 1 and 24, got {args.participants}")
     select = [s.strip() for s in args.select.split(",") if s.strip()] if args.select else None
     extra = {"characterisation_modes": ()} if args.exposures_only else {}
+    if args.characterisation_levels is not None:
+        extra["characterisation_levels"] = parse_levels(args.characterisation_levels)
     done = write_study(args.raw, participants=args.participants, seed=args.seed, jobs=args.jobs, select=select,
                        **extra)
     print(f"simulate-study: {done['exports']} exports ({done['characterisation']} characterisation, "
@@ -51,6 +56,24 @@ def run_simulate_study(args: argparse.Namespace) -> int:
           f"{done['mb_per_s']:.1f} MB/s ({done['bytes'] / 1e6:.0f} MB)")
     print(BANNER)
     return 0
+
+
+def parse_levels(text: str) -> tuple[float, ...]:
+    """``'40,80'`` -> (40.0, 80.0): distinct positive peak pad velocities in mm/s, sorted."""
+    out = []
+    for part in text.split(","):
+        part = part.strip()
+        try:
+            v = float(part)
+        except ValueError:
+            raise InputError("--characterisation-levels", "", f"{part!r} is not a number (mm/s), "
+                             f"in {text!r}; e.g. 40,80") from None
+        if not (v > 0 and v < float("inf")):
+            raise InputError("--characterisation-levels", "", f"{part} mm/s: must be a positive velocity")
+        out.append(v)
+    if not out or len(set(out)) != len(out):
+        raise InputError("--characterisation-levels", "", f"{text!r}: give distinct levels, e.g. 40,80")
+    return tuple(sorted(out))
 
 
 def run_toy_study(args: argparse.Namespace) -> int:

@@ -10,20 +10,27 @@ fades), ``ratings/<participant>.csv``, ``participants.csv``, ``SIMULATED.txt``
 and ``simulation_truth.json`` (every parameter; no analysis stage reads it).
 
 Physics: the truth car of :mod:`pipeline.simulate.truth` (10-DOF model +
-seat frame, powertrain, hub, strut friction, servo-tracking pads), linearised
-per run by harmonic balance and integrated exactly by
-:func:`pipeline.dynamics.time_response` for the actual pad displacement
-``Re(P_c env(t) exp(i w t))`` (raised-cosine fades).  Pad accelerometers read
+seat frame, powertrain, hub, strut friction, servo-tracking pads).  Every run
+is integrated in the time domain, fades included, by
+:func:`pipeline.dynamics.friction.jenkins_time_response`: the linear car
+exactly (state space), the struts' Coulomb friction (a slider in series with
+each top mount) step by step at 1 kHz (``SUBSTEPS`` per sample), for the
+actual pad displacement ``Re(P_c env(t) exp(i w t))`` (raised-cosine fades);
+so the exports carry the friction's harmonics and its amplitude dependence.
+Pad accelerometers read
 the analytic second derivative of that displacement, the displacement
 feedback the displacement; the SD 2210 triangles read the floor (body) and the
 cushion (seat surface plus the seat frame's rotation) at their positions.
 Noise: white, ``acc_noise_g`` on every accelerometer, ``disp_noise_mm`` on
-displacements; accelerometers clip at ``range_g``.
+displacements; accelerometers clip at ``range_g``.  Characterisation runs are
+at 80 mm/s peak pad velocity (the thesis's protocol), or at each of
+``characterisation_levels`` (``simulate-study --characterisation-levels 40,80``).
 
 Exposures: the pad amplitude that makes the seat's (unweighted, steady) RMS
 at the seat reference point equal to the target is found from the truth car's
-own input-output behaviour at that frequency and amplitude (friction
-included: fixed-point iteration), then set by the operator within
+input-output behaviour at that frequency and amplitude, with the friction in
+its describing-function approximation (the operator's calibration:
+:func:`pipeline.simulate.truth.linearise`), then set by the operator within
 ``operator.amplitude_error``; a cell whose commanded amplitude exceeds the
 rig's velocity limit (180 mm/s heave, 160 mm/s pitch and roll) or stroke
 (75 mm) is not presented and not on the sheet.  Ratings:
@@ -43,6 +50,7 @@ import math
 import time
 import zlib
 from importlib import resources
+from dataclasses import replace
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -50,15 +58,17 @@ import numpy as np
 
 from pipeline import __version__
 from pipeline.dynamics import assemble
+from pipeline.dynamics.friction import element_gradients, jenkins_time_response
 from pipeline.errors import InputError
 from pipeline.io.layout import new_raw_folder
 from pipeline.io.dynosoft import G, make_export, standard_channel_specs, write_export
 
 from . import psychophysics as psy
-from .truth import (CORNERS, commanded_pattern, linearise, load_truth_params, mode_table, occupant_masses,
-                    pad_amplitudes, truth_spec)
+from .truth import (CORNERS, commanded_pattern, describing_fixed_point, load_truth_params, mode_table,
+                    occupant_masses, pad_amplitudes, strut_friction, truth_spec)
 
 FS = 200.0
+SUBSTEPS = 5            # integration steps per sample: the friction is integrated at 1 kHz
 BANNER = ("SIMULATED DATA (pipeline.simulate.study): generated from a documented truth car and "
           "psychophysical model; these are not measurements of any car or any person.")
 LEVELS = {"heave": (0.10, 0.25, 0.40, 0.63, 1.00), "pitch": (0.10, 0.16, 0.25, 0.40, 0.63),
@@ -97,10 +107,11 @@ def people(n: int) -> list[dict]:
     return rows[:n]
 
 
-def envelope(n: int, ramp_s: float, fs: float = FS):
-    """Raised-cosine fade in and out: (env, env', env'') at the samples."""
+def envelope(n: int, ramp_s: float, fs: float = FS, duration_s: float | None = None):
+    """Raised-cosine fade in and out: (env, env', env'') at ``n`` samples at ``fs`` (Hz); the fade
+    out ends at ``duration_s`` (s; default ``n / fs``, the run's length at the rig's rate)."""
     t = np.arange(n) / fs
-    dur = n / fs
+    dur = n / fs if duration_s is None else float(duration_s)
     e, d1, d2 = np.ones(n), np.zeros(n), np.zeros(n)
     if ramp_s > 0:
         a = math.pi / ramp_s
@@ -111,8 +122,10 @@ def envelope(n: int, ramp_s: float, fs: float = FS):
     return e, d1, d2
 
 
-def char_id(mode: str, f: float) -> str:
-    return f"CHAR-{mode}-{f:05.2f}Hz"
+def char_id(mode: str, f: float, velocity_mm_s: float = 80.0) -> str:
+    """Trial id of a characterisation run; a level other than the protocol's 80 mm/s is named (``-V40``)."""
+    tail = "" if velocity_mm_s == CHAR_VELOCITY_MM_S else f"-V{velocity_mm_s:g}"
+    return f"CHAR-{mode}-{f:05.2f}Hz{tail}"
 
 
 def exposure_id(pid: str, mode: str, f: float, level: int) -> str:
@@ -124,9 +137,9 @@ def _phases(mode: str) -> dict[str, tuple[float, float]]:
     return {c: (abs(pat[c]), 0.0 if pat[c] >= 0 else 180.0) for c in CORNERS}
 
 
-def characterisation_amplitude(f: float) -> float:
-    """Corner amplitude (mm): 80 mm/s peak pad velocity, capped by the stroke."""
-    return min(CHAR_VELOCITY_MM_S / (2 * math.pi * f), STROKE_MM)
+def characterisation_amplitude(f: float, velocity_mm_s: float = CHAR_VELOCITY_MM_S) -> float:
+    """Corner amplitude (mm): the peak pad velocity (80 mm/s by default), capped by the stroke."""
+    return min(velocity_mm_s / (2 * math.pi * f), STROKE_MM)
 
 
 def within_limits(mode: str, f: float, amplitude_mm: float) -> tuple[bool, str]:
@@ -146,18 +159,31 @@ class TruthCar:
         self.params, self.gains, self.occupant, self.weight = params, gains, occupant, weight_kg
         self.friction = friction
         self.base = assemble(truth_spec(params, occupant, weight_kg))
+        self.elements = strut_friction(params, self.base.spec, friction)
+        self._G = element_gradients(self.base, self.elements)
+        self._warm: dict = {}
         specs = standard_channel_specs()
         self.specs = specs
         self.sx, self.sy = self.base.spec.parameters["seat_x"], self.base.spec.parameters["seat_y"]
 
     def linearised(self, mode: str, f: float, amplitude_mm: float):
+        """(assembled car with the friction's describing stiffness, stiffness per corner, pads) for a
+        steady sine; successive calls at one (mode, frequency) start from the last fixed point."""
         pads = pad_amplitudes(mode, f, amplitude_mm, self.params, self.gains)
-        asm, ceq = linearise(self.params, f, pads, self.occupant, self.weight, friction=self.friction,
-                             base=self.base)
-        return asm, ceq, pads
+        if not self.friction:
+            return self.base, {c: 0j for c in CORNERS}, pads
+        key = (mode, round(f, 9))
+        # 1e-4: the operator's calibration needs no more (the setting itself is off by up to 3 %)
+        d, amp = describing_fixed_point(self.base, self.elements, f, pads, int(self.params["friction"]["iterations"]),
+                                        self._warm.get(key), tol=1e-4)
+        self._warm[key] = amp
+        w = 2 * math.pi * f
+        asm = replace(self.base, K=self.base.K + (self._G.T * d.real) @ self._G,
+                      C=self.base.C + (self._G.T * (d.imag / w)) @ self._G)
+        return asm, dict(zip(CORNERS, (complex(v) for v in d))), pads
 
     def seat_rms(self, mode: str, f: float, amplitude_mm: float) -> float:
-        """Steady seat vertical RMS (m/s^2) at the reference point, noise-free."""
+        """Steady seat vertical RMS (m/s^2) at the reference point, noise-free, friction linearised."""
         from pipeline.dynamics.response import frf
         asm, _, pads = self.linearised(mode, f, amplitude_mm)
         return abs(frf(asm, [f], pads, "seat", "acceleration")[0]) / math.sqrt(2)
@@ -193,46 +219,75 @@ class TruthCar:
             return math.exp(hi)
         return math.exp(brentq(g, lo, hi, xtol=1e-7, rtol=1e-7))
 
-    def run(self, mode: str, f: float, amplitude_mm: float, duration_s: float, ramp_s: float,
-            rng: np.random.Generator) -> tuple[dict[str, np.ndarray], dict]:
-        """SI signals of the 14 standard channels and run facts (c_eq, seat RMS) for one run."""
-        from pipeline.dynamics import time_response
+    def runs(self, items: Sequence[tuple[str, float, float, float, np.random.Generator]], ramp_s: float = RAMP_S
+             ) -> list[tuple[dict[str, np.ndarray], dict]]:
+        """SI signals of the 14 standard channels and run facts for a batch of runs of this car.
 
-        asm, ceq, pads = self.linearised(mode, f, amplitude_mm)
+        ``items``: (mode, frequency Hz, commanded corner amplitude mm, duration s, generator) per
+        run, every run of one duration.  The actual pad displacement
+        ``Re(P_c env(t) exp(i w t))`` is integrated at ``FS * SUBSTEPS`` (1 kHz) with the struts'
+        Jenkins friction (:func:`pipeline.dynamics.friction.jenkins_time_response`) through the
+        whole run, fades included, and every ``SUBSTEPS``-th sample kept.  Facts: steady seat RMS
+        (noise-free, m/s^2), pad amplitudes, and per strut the largest friction force (N) and the
+        share of the steady part spent sliding.
+        """
+        durations = {round(it[3], 9) for it in items}
+        if len(durations) != 1:
+            raise ValueError(f"one duration per batch, got {sorted(durations)}")
+        duration_s = items[0][3]
         n = int(round(duration_s * FS))
-        t = np.arange(n) / FS
-        w = 2 * math.pi * f
+        nf = (n - 1) * SUBSTEPS + 1
+        t, tf = np.arange(n) / FS, np.arange(nf) / (FS * SUBSTEPS)
         e, d1, d2 = envelope(n, ramp_s)
-        carrier = np.exp(1j * w * t)
-        P = np.array([pads[c] for c in CORNERS])
-        disp = np.real(P[None, :] * (e * carrier)[:, None])
-        acc = np.real(P[None, :] * ((d2 + 2j * w * d1 - w * w * e) * carrier)[:, None])
+        ef = envelope(nf, ramp_s, FS * SUBSTEPS, duration_s=n / FS)[0]
+        disp_f, disp, acc, pads_all = [], [], [], []
+        for mode, f, amp, _, _ in items:
+            pads = pad_amplitudes(mode, f, amp, self.params, self.gains)
+            w = 2 * math.pi * f
+            P = np.array([pads[c] for c in CORNERS])
+            carrier = np.exp(1j * w * t)
+            disp.append(np.real(P[None, :] * (e * carrier)[:, None]))
+            acc.append(np.real(P[None, :] * ((d2 + 2j * w * d1 - w * w * e) * carrier)[:, None]))
+            disp_f.append(np.real(P[None, :] * (ef * np.exp(1j * w * tf))[:, None]))
+            pads_all.append(pads)
         names = ["floor", "floor_pitch", "floor_roll", "seat", "seat_frame_pitch", "seat_frame_roll"]
-        Y = time_response(asm, disp, FS, names, kind="acceleration")
+        U = np.stack(disp_f)[:, :, [CORNERS.index(k) for k in self.base.inputs]]
+        res = jenkins_time_response(self.base, U, FS * SUBSTEPS, self.elements, names, kind="acceleration")
+        keep = slice(0, nf, SUBSTEPS)
         p = self.params["sensors"]
         sig_a = p["acc_noise_g"] * G
         lim = p["range_g"] * G
-        out: dict[str, np.ndarray] = {}
-        for name, spec in self.specs.items():
-            if spec["location"] == "pad":
-                i = CORNERS.index(spec["corner"])
-                if spec["quantity"] == "displacement":
-                    out[name] = disp[:, i] + rng.normal(0.0, p["disp_noise_mm"] * 1e-3, n)
-                    continue
-                clean = acc[:, i]
-            else:
-                dx, dy = spec["x"] - self.sx, spec["y"] - self.sy
-                if spec["location"] == "seat_base":
-                    clean = Y["floor"] - dx * Y["floor_pitch"] + dy * Y["floor_roll"]
-                else:
-                    clean = Y["seat"] - dx * Y["seat_frame_pitch"] + dy * Y["seat_frame_roll"]
-            out[name] = np.clip(clean + rng.normal(0.0, sig_a, n), -lim, lim)
         lo, hi = int(round(ramp_s * FS)), int(round((duration_s - ramp_s) * FS))
-        seat = Y["seat"][lo:hi]
-        facts = {"c_eq_n_s_per_m": {c: round(v, 3) for c, v in ceq.items()},
-                 "seat_rms_ms2": float(np.sqrt(np.mean(seat ** 2))),
-                 "pad_amplitude_mm": {c: round(abs(pads[c]) * 1e3, 6) for c in CORNERS}}
-        return out, facts
+        out_all = []
+        for b, (mode, f, amp, _, rng) in enumerate(items):
+            Y = {k: v[b, keep] for k, v in res.outputs.items()}
+            out: dict[str, np.ndarray] = {}
+            for name, spec in self.specs.items():
+                if spec["location"] == "pad":
+                    i = CORNERS.index(spec["corner"])
+                    if spec["quantity"] == "displacement":
+                        out[name] = disp[b][:, i] + rng.normal(0.0, p["disp_noise_mm"] * 1e-3, n)
+                        continue
+                    clean = acc[b][:, i]
+                else:
+                    dx, dy = spec["x"] - self.sx, spec["y"] - self.sy
+                    if spec["location"] == "seat_base":
+                        clean = Y["floor"] - dx * Y["floor_pitch"] + dy * Y["floor_roll"]
+                    else:
+                        clean = Y["seat"] - dx * Y["seat_frame_pitch"] + dy * Y["seat_frame_roll"]
+                out[name] = np.clip(clean + rng.normal(0.0, sig_a, n), -lim, lim)
+            seat = Y["seat"][lo:hi]
+            forces = res.forces[b, keep][lo:hi]
+            limits = np.array([el.slip_force_n for el in self.elements])
+            sliding = np.abs(forces) >= limits * (1 - 1e-9)
+            facts = {"seat_rms_ms2": float(np.sqrt(np.mean(seat ** 2))),
+                     "pad_amplitude_mm": {c: round(abs(pads_all[b][c]) * 1e3, 6) for c in CORNERS},
+                     "strut_friction_peak_n": {c: round(float(np.abs(forces[:, i]).max()), 3)
+                                               for i, c in enumerate(CORNERS)},
+                     "strut_sliding_share": {c: round(float(sliding[:, i].mean()) if limits[i] > 0 else 0.0, 4)
+                                             for i, c in enumerate(CORNERS)}}
+            out_all.append((out, facts))
+        return out_all
 
 
 # --------------------------------------------------------------------------- design
@@ -290,22 +345,42 @@ def _car(params: Mapping, gains: Mapping, occupant: str, weight: float | None, f
     return _CARS[key]
 
 
-def _run_task(task: dict) -> dict:
-    """Worker: simulate one run and write its export; returns the run's facts."""
-    car = _car(task["params"], task["gains"], task["occupant"], task["weight"], task["friction"])
-    path, tid, mode, f, amp, duration = (Path(task["path"]), task["trial_id"], task["mode"], task["frequency_hz"],
-                                         task["amplitude_mm"], task["duration_s"])
-    rng = _rng(task["seed"], tid, "signals")
-    sig, facts = car.run(mode, f, amp, duration, RAMP_S, rng)
-    acts = {c: (round(amp * m, 4), ph) for c, (m, ph) in _phases(mode).items()}
-    started = task["started"]
-    e = make_export(tid, mode, f, duration, RAMP_S, sig, occupant_id=task["occupant_id"],
-                    ballast_kg=task["ballast_kg"], actuators=acts, started=started,
-                    exported=(dt.datetime.fromisoformat(started) + dt.timedelta(seconds=duration + 3))
-                    .isoformat(timespec="seconds"), source=str(path))
-    write_export(e, path, encoding=task["encoding"])
-    facts["bytes"] = path.stat().st_size
-    return facts
+BATCH = 64  # runs of one car integrated together (their time steps share one loop)
+
+
+def _batch_task(batch: list[dict]) -> list[dict]:
+    """Worker: simulate a batch of runs of one car and duration, write their exports; their facts."""
+    t0 = batch[0]
+    car = _car(t0["params"], t0["gains"], t0["occupant"], t0["weight"], t0["friction"])
+    items = [(t["mode"], t["frequency_hz"], t["amplitude_mm"], t["duration_s"], _rng(t["seed"], t["trial_id"], "signals"))
+             for t in batch]
+    out = []
+    for task, (sig, facts) in zip(batch, car.runs(items)):
+        path, tid, mode, f, amp, duration = (Path(task["path"]), task["trial_id"], task["mode"],
+                                             task["frequency_hz"], task["amplitude_mm"], task["duration_s"])
+        acts = {c: (round(amp * m, 4), ph) for c, (m, ph) in _phases(mode).items()}
+        started = task["started"]
+        e = make_export(tid, mode, f, duration, RAMP_S, sig, occupant_id=task["occupant_id"],
+                        ballast_kg=task["ballast_kg"], actuators=acts, started=started,
+                        exported=(dt.datetime.fromisoformat(started) + dt.timedelta(seconds=duration + 3))
+                        .isoformat(timespec="seconds"), source=str(path))
+        write_export(e, path, encoding=task["encoding"])
+        facts["bytes"] = path.stat().st_size
+        out.append(facts)
+    return out
+
+
+def _batches(tasks: list[dict]) -> list[list[dict]]:
+    """Consecutive tasks of one car (occupant, weight) and duration, in batches of at most BATCH."""
+    out: list[list[dict]] = []
+    for t in tasks:
+        key = (t["occupant"], t["weight"], t["duration_s"])
+        if out and len(out[-1]) < BATCH and (out[-1][0]["occupant"], out[-1][0]["weight"],
+                                             out[-1][0]["duration_s"]) == key:
+            out[-1].append(t)
+        else:
+            out.append([t])
+    return out
 
 
 def _design_task(task: dict) -> list[dict]:
@@ -316,6 +391,7 @@ def _design_task(task: dict) -> list[dict]:
 def write_study(out: str | Path, participants: int = 6, seed: int = 1, *,
                 characterisation_hz: Sequence[float] | None = None,
                 characterisation_modes: Sequence[str] = CHARACTERISATION_MODES,
+                characterisation_levels: Sequence[float] = (CHAR_VELOCITY_MM_S,),
                 exposure_frequencies: Mapping[str, Sequence[float]] | None = None,
                 levels: Sequence[int] = (1, 2, 3, 4, 5), friction: bool = True,
                 truth_params: Mapping | None = None, jobs: int | None = 1,
@@ -333,10 +409,11 @@ def write_study(out: str | Path, participants: int = 6, seed: int = 1, *,
     """
     with new_raw_folder(out) as staging:
         return _write_study(staging, participants, seed, characterisation_hz, characterisation_modes,
-                            exposure_frequencies, levels, friction, truth_params, jobs, select)
+                            tuple(float(v) for v in characterisation_levels), exposure_frequencies, levels, friction, truth_params, jobs, select)
 
 
-def _write_study(out: Path, participants, seed, characterisation_hz, characterisation_modes, exposure_frequencies,
+def _write_study(out: Path, participants, seed, characterisation_hz, characterisation_modes, char_levels,
+                 exposure_frequencies,
                  levels, friction, truth_params, jobs, select) -> dict:
     from pipeline.parallel import map_items
 
@@ -364,18 +441,19 @@ def _write_study(out: Path, participants, seed, characterisation_hz, characteris
     tasks, records = [], []
     base = dt.datetime(2011, 5, 10, 9, 0, 0)
     k = 0
-    for mode in characterisation_modes:
-        for f in chz:
-            amp = characterisation_amplitude(f)
-            tid = char_id(mode, f)
-            tasks.append({**common, "occupant": f"ballast:{BALLAST_KG:g}", "weight": None,
-                          "path": str(dyn / "characterisation" / f"{tid}.xml"), "trial_id": tid, "mode": mode,
-                          "frequency_hz": f, "amplitude_mm": amp, "duration_s": CHAR_DURATION_S,
-                          "started": _started(base, k, 30.0), "occupant_id": None, "ballast_kg": BALLAST_KG,
-                          "encoding": "text" if k % 16 == 0 else "base64-float32-le"})
-            records.append({"trial_id": tid, "kind": "characterisation", "mode": mode, "frequency_hz": f,
-                            "amplitude_mm": round(amp, 6)})
-            k += 1
+    for level in char_levels:
+        for mode in characterisation_modes:
+            for f in chz:
+                amp = characterisation_amplitude(f, level)
+                tid = char_id(mode, f, level)
+                tasks.append({**common, "occupant": f"ballast:{BALLAST_KG:g}", "weight": None,
+                              "path": str(dyn / "characterisation" / f"{tid}.xml"), "trial_id": tid, "mode": mode,
+                              "frequency_hz": f, "amplitude_mm": amp, "duration_s": CHAR_DURATION_S,
+                              "started": _started(base, k, 30.0), "occupant_id": None, "ballast_kg": BALLAST_KG,
+                              "encoding": "text" if k % 16 == 0 else "base64-float32-le"})
+                records.append({"trial_id": tid, "kind": "characterisation", "mode": mode, "frequency_hz": f,
+                                "velocity_mm_s": level, "amplitude_mm": round(amp, 6)})
+                k += 1
     persons = {}
     for person in folk:
         pid, weight = person["participant"], float(person["weight_kg"])
@@ -403,7 +481,9 @@ def _write_study(out: Path, participants, seed, characterisation_hz, characteris
                             "target_seat_rms_ms2": cell["target_seat_rms_ms2"], "amplitude_mm": cell["amplitude_mm"]})
         not_presented += [c for c in cells if not c["presented"]]
     nbytes = 0
-    for rec, facts in zip(records, map_items(_run_task, tasks, jobs=jobs, desc="simulate-study runs")):
+    facts_all = (f for batch in map_items(_batch_task, _batches(tasks), jobs=jobs, desc="simulate-study runs")
+                 for f in batch)
+    for rec, facts in zip(records, facts_all):
         nbytes += facts.pop("bytes")
         rec.update(facts)
         if rec["kind"] != "exposure":
@@ -436,7 +516,7 @@ def _write_study(out: Path, participants, seed, characterisation_hz, characteris
         "design": {"levels_seat_rms_ms2": LEVELS, "exposure_frequencies_hz": freqs,
                    "characterisation_hz": list(chz), "characterisation_modes": list(characterisation_modes),
                    "velocity_limit_mm_s": VELOCITY_LIMIT_MM_S, "stroke_mm": STROKE_MM,
-                   "characterisation_velocity_mm_s": CHAR_VELOCITY_MM_S, "ramp_s": RAMP_S,
+                   "characterisation_velocity_mm_s": list(char_levels), "ramp_s": RAMP_S,
                    "fade": "raised cosine", "sample_rate_hz": FS, "seat_reference": SEAT_REFERENCE,
                    "ballast_kg": BALLAST_KG},
         "not_presented": not_presented, "runs": runs,
@@ -471,15 +551,17 @@ def added_effects(params: Mapping) -> list[dict]:
         {"effect": "seat frame on mounts (seat heave resonance with the 51 kg ballast)", "body": "seat_frame",
          "mass_kg": sf["mass"], "position_m": list(SEAT_REFERENCE), "frequency_hz": freq("seat/ballast"),
          "pitch_frequency_hz": freq("seat frame pitch"), "roll_frequency_hz": freq("seat frame roll")},
-        {"effect": "powertrain on mounts (body-mounted resonance)", "body": "powertrain", "mass_kg": pt["mass"],
+        {"effect": "powertrain with its own pitch on a front and a rear mount (body-mounted resonances)",
+         "body": "powertrain", "mass_kg": pt["mass"], "inertia_pitch_kg_m2": pt["inertia_pitch"],
          "position_m": [pt["x"], pt["y"]], "frequency_hz": freq("powertrain"),
-         "uncoupled_frequency_hz": round(math.sqrt(pt["mount_stiffness"] / pt["mass"]) / (2 * math.pi), 3)},
+         "pitch_frequency_hz": freq("powertrain pitch"),
+         "mount_x_m": [round(pt["x"] + pt["front_mount_dx"], 4), round(pt["x"] + pt["rear_mount_dx"], 4)]},
         {"effect": "hub (wheel hop) resonance moved by realistic tyre stiffness", "frequency_hz": wheel,
          "front_tyre_stiffness": params["hub"]["front_tyre_stiffness"],
          "rear_tyre_stiffness": params["hub"]["rear_tyre_stiffness"]},
         {"effect": "strut viscous damping differs from the thesis", **params["damping"]},
-        {"effect": "Coulomb friction in the struts, harmonic-balance c_eq = 4 F_c / (pi omega X_rel) per run",
-         **params["friction"]},
+        {"effect": "Coulomb friction in the struts through their top mounts (Jenkins elements), integrated "
+                   "in the time domain through every run", **params["friction"]},
         {"effect": "pad servo tracking (2nd order) with per-corner gain error", **params["actuator"]},
         {"effect": "sensor noise and range", **params["sensors"]},
     ]

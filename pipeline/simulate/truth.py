@@ -9,30 +9,40 @@ the exposures) with these documented changes, parameters in
 undamped modes from :func:`mode_table`):
 
 1. **Seat frame** (14 kg, effective pitch/roll inertia 5 / 12 kg m^2) on four
-   mounts between the floor and the cushion: the occupant's or ballast's
-   connection to the floor now ends on the frame.  Seat heave mode with the
-   ballast 8.85 Hz (10-DOF model: 10.3 Hz; Figure 3.15: 9.0 Hz), seat-frame
-   roll 7.2 Hz and pitch 11.0 Hz, so the cushion triangle (A4-A6) sees
-   rotations (cushion surface at a sensor = seat vertical + the frame's
+   runner mounts between the floor and the cushion: the occupant's or ballast's
+   connection to the floor now ends on the frame.  As in a real seat its centre
+   of gravity lies behind the cushion's reference point (``cg_offset_x``,
+   -0.12 m, towards the backrest), while the cushion and the runner mounts stay
+   around that point, so the frame's heave and pitch couple.  Seat heave mode
+   with the ballast 8.84 Hz (10-DOF model: 10.3 Hz; Figure 3.15: 9.0 Hz),
+   seat-frame roll 7.2 Hz and pitch 10.8 Hz, so the cushion triangle (A4-A6)
+   sees rotations (cushion surface at a sensor = seat vertical + the frame's
    rotation at the sensor's offset from the seat reference point).
-2. **Powertrain** (150 kg at x = 1.05 m, y = 0, vertical on its mounts):
-   a body-mounted resonance (coupled mode about 12.2 Hz) that gives the
-   floor/pad bump of Figure 3.13 in 12-14 Hz, which the 10-DOF model lacks.
+2. **Powertrain** (150 kg, pitch inertia 8 kg m^2, CG at x = 1.05 m, y = 0)
+   on a front and a rear mount (0.25 m ahead of and 0.20 m behind its CG,
+   380 / 300 kN/m): its bounce and pitch on the mounts couple (coupled modes
+   on the car 9.8 Hz, mostly pitch, and 12.9 Hz, mostly bounce), which gives
+   the floor/pad bump of Figure 3.13 in 12-14 Hz that the 10-DOF model lacks.
 3. **Hub**: realistic tyre stiffness (190 / 215 kN/m instead of 433 / 410)
    and a little tyre damping move the wheel hop from 17.6-19.2 Hz to
    13.2-13.7 Hz (the thesis's measured hub mode, 13-14 Hz); with the softer
    tyres and the added masses the body modes drop (heave 1.78 -> 1.51 Hz,
-   pitch 2.20 -> 2.07 Hz, roll 2.39 -> 2.23 Hz with the ballast; measured body
-   bounce 1.75 Hz, Figure 3.13: the truth car is a little low there).
+   pitch 2.20 -> 2.06 Hz, roll 2.39 -> 2.23 Hz with the ballast and sliding
+   struts; measured body bounce 1.75 Hz, Figure 3.13: the truth car is a
+   little low there).
 4. **Strut damping** 3500 / 1700 N s/m (thesis: 4500 / 1660; "the damping
    values may not be accurate enough").
-5. **Coulomb friction** F_c (120 N front, 90 N rear) in each strut, linearised
-   per run by harmonic balance: ``c_eq = 4 F_c / (pi omega X_rel)`` added to
-   the strut's damper, X_rel the strut's relative displacement amplitude in
-   that run, iterated to a fixed point (geometric relaxation), capped at
-   ``max_equivalent_damping`` (the top mount in series keeps a sticking
-   strut from acting as a rigid link).  Small inputs therefore see a more
-   damped suspension than large ones (section 4.4.1).
+5. **Coulomb friction** (120 N front, 90 N rear) in each strut, through the
+   strut's top mount (600 / 500 kN/m): a Jenkins element, a Coulomb slider in
+   series with a spring (:mod:`pipeline.dynamics.friction`), integrated in the
+   time domain through every run, so the signals carry its harmonics and its
+   amplitude dependence (small inputs stick and see a stiffer, less damped
+   suspension than large ones, thesis section 4.4.1).  :func:`linearise`
+   gives its describing-function approximation, which the simulated operator
+   calibrates the exposures with; no analysis stage sees any of this.
+
+The modes quoted are the undamped modes with the struts sliding freely
+(:func:`mode_table`); a sticking strut adds its top mount's stiffness.
 
 Also: the pads' actual motion is the commanded motion through a 2nd-order
 servo response (40 Hz, damping ratio 0.7) with a per-corner gain error; the
@@ -52,6 +62,7 @@ import numpy as np
 
 from pipeline.dynamics import Angle, Body, Connection, Junction, ModelSpec, Point, assemble, build_model
 from pipeline.dynamics.models import CORNER_PATTERNS
+from pipeline.dynamics.friction import JenkinsElement, describing_stiffness, element_gradients
 from pipeline.dynamics.response import frf
 
 CORNERS = ("FL", "FR", "RL", "RR")
@@ -114,7 +125,10 @@ def truth_spec(params: Mapping, occupant: str = "ballast:51", weight_kg: float |
         outputs[f"strut_top_{corner}"] = Point("body", x, y)
     if extras:
         sf = params["seat_frame"]
-        bodies.append(Body("seat_frame", sf["mass"], sf["inertia_pitch"], sf["inertia_roll"], x=sx, y=sy,
+        # the frame's CG behind the cushion's reference point; cushion and runner mounts stay
+        # where they are on the car, so the frame's heave and pitch couple
+        fx = sx + float(sf.get("cg_offset_x", 0.0))
+        bodies.append(Body("seat_frame", sf["mass"], sf["inertia_pitch"], sf["inertia_roll"], x=fx, y=sy,
                            labels={"z": "seat frame", "theta": "seat frame pitch", "phi": "seat frame roll"}))
         frame = Point("seat_frame", sx, sy)
         new = []
@@ -135,11 +149,14 @@ def truth_spec(params: Mapping, occupant: str = "ballast:51", weight_kg: float |
         pt = params["powertrain"]
         if pt["mass"] > 0:
             px, py = pt["x"], pt["y"]
-            bodies.append(Body("powertrain", pt["mass"], x=px, y=py, labels={"z": "powertrain"}))
-            # vertical only: the mounts act as one resultant at the powertrain's centre of
-            # gravity (a z-only body with offset mounts would be held against rotation)
-            cons.append(Connection("powertrain_mounts", Point("body", px, py), Point("powertrain", px, py),
-                                   pt["mount_stiffness"], pt["mount_damping"]))
+            bodies.append(Body("powertrain", pt["mass"], pt["inertia_pitch"], x=px, y=py,
+                               labels={"z": "powertrain", "theta": "powertrain pitch"}))
+            # a front and a rear mount (bounce and pitch on its mounts); no roll: the mounts sit
+            # on the car's centre line, so the powertrain takes no part in roll
+            for end in ("front", "rear"):
+                mx = px + float(pt[f"{end}_mount_dx"])
+                cons.append(Connection(f"powertrain_mount_{end}", Point("body", mx, py), Point("powertrain", mx, py),
+                                       pt[f"{end}_mount_stiffness"], pt[f"{end}_mount_damping"]))
         outputs["seat_frame_pitch"] = Angle("seat_frame", "theta")
         outputs["seat_frame_roll"] = Angle("seat_frame", "phi")
     params_out = dict(base.parameters, truth_extras=extras, strut_damping_extra=dict(extra))
@@ -169,49 +186,74 @@ def pad_amplitudes(mode: str, f_hz: float, amplitude_mm: float, params: Mapping,
     return {c: pat[c] * amplitude_mm * 1e-3 * h[c] for c in CORNERS}
 
 
-def linearise(params: Mapping, f_hz: float, pads: Mapping[str, complex], occupant: str = "ballast:51",
-              weight_kg: float | None = None, friction: bool = True, extras: bool = True, base=None):
-    """Harmonic-balance linearisation of the strut friction for one steady sine.
+def strut_friction(params: Mapping, spec: ModelSpec, friction: bool = True) -> list[JenkinsElement]:
+    """The struts' Coulomb friction as Jenkins elements (slider in series with the top mount), FL FR RL RR.
 
-    Returns (assembled model, c_eq per corner in N s/m).  ``pads``: complex
-    pad displacement amplitudes (m) per corner.  The iteration works on the
-    assembled matrices (C = C_0 + sum c_eq g g^T over the struts, g the strut's
-    relative-displacement gradient), one linear solve per step; ``base`` may
-    pass the friction-free assembled truth car to reuse.
+    Each joins the body above a corner (``strut_top_<corner>``) and that corner's wheel; slip
+    force and top-mount stiffness from ``[friction]``.  ``friction=False`` gives slip forces 0.
     """
     fr = params["friction"]
-    cmax = float(fr["max_equivalent_damping"])
-    fc = {c: float(fr["front_coulomb_n"] if c[0] == "F" else fr["rear_coulomb_n"]) for c in CORNERS}
+    out = []
+    for c in CORNERS:
+        axle = "front" if c[0] == "F" else "rear"
+        out.append(JenkinsElement(f"strut_friction_{c}", spec.outputs[f"strut_top_{c}"], spec.outputs[f"wheel_{c}"],
+                                  float(fr[f"{axle}_coulomb_n"]) if friction else 0.0,
+                                  float(fr[f"{axle}_top_mount_stiffness"])))
+    return out
+
+
+def linearise(params: Mapping, f_hz: float, pads: Mapping[str, complex], occupant: str = "ballast:51",
+              weight_kg: float | None = None, friction: bool = True, extras: bool = True, base=None):
+    """Describing-function linearisation of the strut friction for one steady sine.
+
+    The truth car's friction is integrated in the time domain (:mod:`pipeline.dynamics.friction`);
+    this first-harmonic approximation is what the simulated rig operator calibrates with (the
+    exposure amplitudes) and what the tests compare the time domain with.  Each strut's Jenkins
+    element becomes its describing stiffness ``k_d(a)`` (complex, N/m:
+    :func:`~pipeline.dynamics.friction.describing_stiffness`) at its extension amplitude ``a``,
+    added to the assembled matrices as ``Re(k_d) g g^T`` (K) and ``Im(k_d) / omega g g^T`` (C); ``a``
+    is iterated to a fixed point (geometric mean of successive amplitudes, at most
+    ``[friction] iterations`` steps, to 1e-6 relative).  Returns (assembled model, describing
+    stiffness per corner as complex N/m).  ``pads``: complex pad displacement amplitudes (m)
+    per corner; ``base`` may pass the friction-free assembled truth car to reuse.
+    """
     w = 2 * math.pi * f_hz
     asm = base if base is not None else assemble(truth_spec(params, occupant, weight_kg, extras=extras))
-    ceq = {c: 0.0 for c in CORNERS}
     if not friction:
-        return asm, ceq
-    grads = _strut_gradients(asm)
-    u = np.array([complex(pads.get(k, 0.0)) for k in asm.inputs])
+        return asm, {c: 0j for c in CORNERS}
+    elements = strut_friction(params, asm.spec)
+    d, _ = describing_fixed_point(asm, elements, f_hz, pads, int(params["friction"]["iterations"]))
+    G = element_gradients(asm, elements)
+    K = asm.K + (G.T * d.real) @ G
+    C = asm.C + (G.T * (d.imag / w)) @ G
+    return replace(asm, K=K, C=C, name=asm.name + "_linearised"), dict(zip(CORNERS, (complex(v) for v in d)))
+
+
+def describing_fixed_point(asm, elements, f_hz: float, pads: Mapping[str, complex], iterations: int,
+                           start: np.ndarray | None = None, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """(describing stiffness per element, N/m complex; extension amplitude per element, m) at the fixed
+    point of :func:`linearise`'s iteration, to ``tol`` relative in the amplitudes; ``start``: amplitudes
+    to start from (a warm start)."""
+    w = 2 * math.pi * f_hz
+    G = element_gradients(asm, elements)
+    F = np.array([e.slip_force_n for e in elements])
+    k = np.array([e.stiffness_n_per_m for e in elements])
+    u = np.array([complex(pads.get(name, 0.0)) for name in asm.inputs])
     s = 1j * w
     A0 = asm.K + s * asm.C - w * w * asm.M
     rhs = (asm.B_k + s * asm.B_c) @ u
-    G = np.stack([grads[c] for c in CORNERS])  # (4, n)
-    first = True
-    for _ in range(int(fr["iterations"])):
-        A = A0 + s * (G.T * np.array([ceq[c] for c in CORNERS])) @ G
-        X = np.linalg.solve(A, rhs)
-        xr = np.abs(G @ X)
-        new = {c: min(cmax, 4 * fc[c] / (math.pi * w * max(float(xr[i]), 1e-12))) for i, c in enumerate(CORNERS)}
-        upd = new if first else {c: math.sqrt(max(ceq[c], 1e-9) * new[c]) for c in CORNERS}
-        first = False
-        done = all(abs(upd[c] - ceq[c]) <= 1e-5 * max(upd[c], 1.0) for c in CORNERS)
-        ceq = upd
+    amp = None if start is None else np.asarray(start, dtype=float)
+    d = np.zeros(len(elements), dtype=complex) if amp is None else describing_stiffness(amp, F, k)
+    for _ in range(iterations):
+        X = np.linalg.solve(A0 + (G.T * d) @ G, rhs)
+        new = np.maximum(np.abs(G @ X), 1e-12)
+        amp_next = new if amp is None else np.sqrt(amp * new)
+        done = amp is not None and np.all(np.abs(amp_next - amp) <= tol * amp_next)
+        amp = amp_next
+        d = describing_stiffness(amp, F, k)
         if done:
             break
-    C = asm.C + (G.T * np.array([ceq[c] for c in CORNERS])) @ G
-    return replace(asm, C=C, name=asm.name + "_linearised"), ceq
-
-
-def _strut_gradients(asm) -> dict[str, np.ndarray]:
-    """Gradient over the DOFs of each strut's relative displacement (body top minus wheel)."""
-    return {c: asm.outputs[f"strut_top_{c}"].nx0 - asm.outputs[f"wheel_{c}"].nx0 for c in CORNERS}
+    return d, amp
 
 
 def seat_point_response(asm, f_hz: float, pads: Mapping[str, complex]) -> complex:

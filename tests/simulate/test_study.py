@@ -39,15 +39,20 @@ def test_passes_reader_and_etl_with_zero_rejections(small_study):
     assert (small_study["raw"] / "SIMULATED.txt").read_text().startswith("SIMULATED")
 
 
-def test_achieved_seat_rms_within_10_percent_of_target(small_study):
+def test_achieved_seat_rms_near_target(small_study):
+    """The operator sets each exposure from a describing-function calibration (+-3 %); the car's friction,
+    integrated in the time domain, then gives a seat RMS near the target but not on it (the default study:
+    SD 3.1 %, 2 % of the cells more than 10 % off, at most 17 %, where the struts half stick)."""
     r = pd.read_parquet(small_study["out"] / "ratings.parquet")
     target = np.array([TARGETS[m][int(lv)] for m, lv in zip(r["mode"], r["level"])])
     rel = np.abs(r["seat_rms_ms2"].to_numpy() / target - 1)
-    assert rel.max() < 0.10, r.assign(rel=rel).sort_values("rel").tail(5)
+    assert np.median(rel) < 0.04 and np.mean(rel < 0.10) >= 0.9, r.assign(rel=rel).sort_values("rel").tail(5)
+    assert rel.max() < 0.25, r.assign(rel=rel).sort_values("rel").tail(5)
 
 
 def _truth_frf(manifest, mode, f, amp_mm, out, ref):
-    """Truth FRF at the stimulus frequency, from the manifest's parameters (friction linearised at the run's amplitude)."""
+    """Truth FRF at the stimulus frequency, from the manifest's parameters, the friction replaced by its
+    describing function at the run's amplitude (the exports integrate it in the time domain)."""
     params, gains = manifest["truth_car_parameters"], manifest["actuator_gains"]
     a = params["actuator"]
     r = f / a["bandwidth_hz"]
@@ -69,7 +74,9 @@ def test_characterisation_transmissibility_equals_truth_frf(small_study, mode, p
         f = row["frequency_hz"]
         amp = min(80.0 / (2 * math.pi * f), 75.0)
         truth = _truth_frf(small_study["manifest"], mode, f, amp, out, ref)
-        assert row["magnitude"] == pytest.approx(truth, rel=0.02), (f, row["magnitude"], truth)
+        # the describing function is the first-harmonic approximation of the time-domain friction: on the
+        # default study within 1.6 % (heave) and 2.5 % (pitch, roll) from 1 Hz up, median 0.3-0.7 %
+        assert row["magnitude"] == pytest.approx(truth, rel=0.03), (f, row["magnitude"], truth)
 
 
 def _effect(manifest, word):
@@ -119,8 +126,8 @@ def test_amplitude_dependence_comes_from_friction(friction):
     params = st.load_truth_params()
     car = st.TruthCar(params, st.actuator_gains(1, params), "ballast:51", friction=friction)
     f = 3.0
-    lo, _ = car.run("heave", f, 0.3, 10.0, 2.0, np.random.default_rng(1))
-    hi, _ = car.run("heave", f, 6.0, 10.0, 2.0, np.random.default_rng(2))
+    (lo, _), (hi, _) = car.runs([("heave", f, 0.3, 10.0, np.random.default_rng(1)),
+                                 ("heave", f, 6.0, 10.0, np.random.default_rng(2))])
     ratio = _floor_over_pad(lo, f) / _floor_over_pad(hi, f)
     if friction:
         assert abs(ratio - 1) > 0.05
@@ -269,7 +276,9 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
     truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
     pt = {p["name"]: p["value"] for s in doc["steps"] if s["effect"] == "powertrain_mode" for p in s["parameters"]}
-    f_truth = (truth["mount_stiffness"] / truth["mass"]) ** 0.5 / (2 * math.pi)
+    # the candidate's vertical mount frequency against the truth's two mounts together (its own form:
+    # the truth's powertrain also pitches on them)
+    f_truth = ((truth["front_mount_stiffness"] + truth["rear_mount_stiffness"]) / truth["mass"]) ** 0.5 / (2 * math.pi)
     assert abs(pt["f_pt"] - f_truth) < 0.1 * f_truth
     assert doc["final_gap"]["gap"] < 0.25 * doc["baseline_gap"]["gap"]
     html = (small_study["root"] / "reports" / "index.html").read_text()
