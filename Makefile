@@ -70,8 +70,8 @@ model-report: install
 	$(PY) -m pipeline model-report $(STAGE_ARGS)
 
 # The SIMULATED P20 beside the thesis's Table 5.1: when the study is simulated and has no P20 of
-# its own, P20 is simulated alone into data/interim (never into data/raw) and read by the ETL.
-P20 := data/interim/p20
+# its own, P20 is simulated alone into data/interim (never into data/raw; P20= names another folder) and read by the ETL.
+P20      ?= data/interim/p20
 p20: raw
 	@if [ -f $(RAW)/SIMULATED.txt ] && [ ! -f $(RAW)/ratings/P20.csv ]; then \
 		action=$$($(PY) -m pipeline raw-status --raw $(P20)/raw --default) || exit $$?; \

@@ -34,7 +34,8 @@ def make_all(raw: Path, tmp: Path) -> subprocess.CompletedProcess:
     assert (venv / "bin" / "python").exists(), f"tests must run from a venv (sys.prefix {venv})"
     # the venv running the tests is the Makefile's: never reinstalled or recreated from here
     return subprocess.run(["make", "-C", str(REPO), "all", f"RAW={raw}", f"OUT={tmp / 'out'}",
-                           f"REPORTS={tmp / 'reports'}", f"VENV={venv}", f"--assume-old={venv}/.installed",
+                           f"REPORTS={tmp / 'reports'}", f"P20={tmp / 'p20'}", f"VENV={venv}",
+                           f"--assume-old={venv}/.installed",
                            "JOBS=1"], capture_output=True, text=True, timeout=900)
 
 
