@@ -15,7 +15,7 @@ EXPECTED ?= tests/expected/summary_default_study.json
 STAGE_ARGS = --raw $(RAW) --out $(OUT) --reports $(REPORTS) $(if $(STRICT),--strict)
 JOBS_ARG = $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: all install raw extract metrics transmissibility ratings statistics predicted check model-report p20 report discrepancy test bench clean help
+.PHONY: all install raw extract metrics transmissibility ratings statistics predicted check model-report p20 report discrepancy test test-fast test-slow bench clean help
 
 # The stage targets follow the stage registry (pipeline/stages/registry.py: each stage's inputs and
 # outputs), checked by tests/stages/test_registry.py: a target depends on the stages whose tables it reads.
@@ -95,8 +95,13 @@ discrepancy: transmissibility
 
 # The fast tests in parallel (one worker per core, a file per worker), then the slow ones (the hidden-effect
 # suite, the mixed-model recovery) in one process that prints their tables and runs its own workers.
-test: install
+# (`make test-fast` and `make test-slow` run one phase each.)
+test: test-fast test-slow
+
+test-fast: install
 	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
+
+test-slow: install
 	$(PY) -m pytest -q -m slow -s
 
 bench: install

@@ -16,7 +16,7 @@ SMALL = dict(participants=20, select=["P20"], seed=3,
              exposure_frequencies={"heave": (2.0, 4.0, 5.0, 6.0, 12.0), "pitch": (4.0, 5.0, 6.0),
                                    "roll": (2.0, 4.0, 5.0, 6.0)})
 
-DISCREPANCY_TOML = "[discrepancy]\nbootstrap = 0\n"
+DISCREPANCY_TOML = "[discrepancy]\nbootstrap = 0\nmax_effects = 4\n"
 
 
 @pytest.fixture(scope="session")
@@ -25,7 +25,8 @@ def small_study(tmp_path_factory) -> dict:
     raw, out = root / "raw", root / "out"
     done = write_study(raw, jobs=2, **SMALL)
     # `all` runs the discrepancy workflow on the characterisation; the analytic threshold alone (no bootstrap
-    # replicates) keeps it quick: what is tested here is that `all` runs it and finds the truth car's effects
+    # replicates) and at most four effects keep it quick (six took 249 s): what is tested here is that `all`
+    # runs it and finds the truth car's effects
     (raw / "study.toml").write_text(DISCREPANCY_TOML)
     rc = main(["all", "--raw", str(raw), "--out", str(out), "--jobs", "2", "--strict",
                "--reports", str(root / "reports")])

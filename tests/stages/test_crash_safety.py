@@ -31,8 +31,9 @@ import pytest
 pytestmark = pytest.mark.slow
 
 SEED = 20240611
-# (target stage, trials): metrics and statistics last only 50-200 ms here, so they get one more trial
-PLAN = [("extract", 4), ("metrics", 4), ("statistics", 4), ("report", 3)]
+# (target stage, trials): two random moments in each stage (each trial is a run, a kill and a rerun of
+# the toy study, about 15 s; 15 trials took 234 s of CI's 30 minutes)
+PLAN = [("extract", 2), ("metrics", 2), ("statistics", 2), ("report", 2)]
 # where in a stage a kill lands: this fraction of its duration in the reference run. Not up to 1: the
 # trials' stages run up to twice as fast or slow as the reference's on a loaded 2-core machine.
 DELAY_FRACTION = (0.03, 0.6)
