@@ -50,7 +50,6 @@ import math
 import time
 import zlib
 from importlib import resources
-from dataclasses import replace
 from pathlib import Path
 from typing import Mapping, Sequence
 
@@ -65,7 +64,7 @@ from pipeline.io.dynosoft import G, make_export, standard_channel_specs, write_e
 
 from . import psychophysics as psy
 from .truth import (CORNERS, commanded_pattern, describing_fixed_point, load_truth_params, mode_table,
-                    occupant_masses, pad_amplitudes, strut_friction, truth_spec)
+                    occupant_masses, pad_amplitudes, strut_friction, truth_spec, with_describing)
 
 FS = 200.0
 SUBSTEPS = 5            # integration steps per sample: the friction is integrated at 1 kHz
@@ -174,13 +173,10 @@ class TruthCar:
             return self.base, {c: 0j for c in CORNERS}, pads
         key = (mode, round(f, 9))
         # 1e-4: the operator's calibration needs no more (the setting itself is off by up to 3 %)
-        d, amp = describing_fixed_point(self.base, self.elements, f, pads, int(self.params["friction"]["iterations"]),
-                                        self._warm.get(key), tol=1e-4)
+        d, amp = describing_fixed_point(self.base, self.elements, self._G, f, pads,
+                                        int(self.params["friction"]["iterations"]), self._warm.get(key), tol=1e-4)
         self._warm[key] = amp
-        w = 2 * math.pi * f
-        asm = replace(self.base, K=self.base.K + (self._G.T * d.real) @ self._G,
-                      C=self.base.C + (self._G.T * (d.imag / w)) @ self._G)
-        return asm, dict(zip(CORNERS, (complex(v) for v in d))), pads
+        return with_describing(self.base, self._G, d, f), dict(zip(CORNERS, (complex(v) for v in d))), pads
 
     def seat_rms(self, mode: str, f: float, amplitude_mm: float) -> float:
         """Steady seat vertical RMS (m/s^2) at the reference point, noise-free, friction linearised."""
@@ -258,6 +254,7 @@ class TruthCar:
         sig_a = p["acc_noise_g"] * G
         lim = p["range_g"] * G
         lo, hi = int(round(ramp_s * FS)), int(round((duration_s - ramp_s) * FS))
+        limits = np.array([el.slip_force_n for el in self.elements])
         out_all = []
         for b, (mode, f, amp, _, rng) in enumerate(items):
             Y = {k: v[b, keep] for k, v in res.outputs.items()}
@@ -278,7 +275,6 @@ class TruthCar:
                 out[name] = np.clip(clean + rng.normal(0.0, sig_a, n), -lim, lim)
             seat = Y["seat"][lo:hi]
             forces = res.forces[b, keep][lo:hi]
-            limits = np.array([el.slip_force_n for el in self.elements])
             sliding = np.abs(forces) >= limits * (1 - 1e-9)
             facts = {"seat_rms_ms2": float(np.sqrt(np.mean(seat ** 2))),
                      "pad_amplitude_mm": {c: round(abs(pads_all[b][c]) * 1e3, 6) for c in CORNERS},
@@ -409,7 +405,8 @@ def write_study(out: str | Path, participants: int = 6, seed: int = 1, *,
     """
     with new_raw_folder(out) as staging:
         return _write_study(staging, participants, seed, characterisation_hz, characterisation_modes,
-                            tuple(float(v) for v in characterisation_levels), exposure_frequencies, levels, friction, truth_params, jobs, select)
+                            tuple(float(v) for v in characterisation_levels), exposure_frequencies, levels, friction,
+                            truth_params, jobs, select)
 
 
 def _write_study(out: Path, participants, seed, characterisation_hz, characterisation_modes, char_levels,

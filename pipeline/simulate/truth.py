@@ -222,20 +222,26 @@ def linearise(params: Mapping, f_hz: float, pads: Mapping[str, complex], occupan
     if not friction:
         return asm, {c: 0j for c in CORNERS}
     elements = strut_friction(params, asm.spec)
-    d, _ = describing_fixed_point(asm, elements, f_hz, pads, int(params["friction"]["iterations"]))
     G = element_gradients(asm, elements)
-    K = asm.K + (G.T * d.real) @ G
-    C = asm.C + (G.T * (d.imag / w)) @ G
-    return replace(asm, K=K, C=C, name=asm.name + "_linearised"), dict(zip(CORNERS, (complex(v) for v in d)))
+    d, _ = describing_fixed_point(asm, elements, G, f_hz, pads, int(params["friction"]["iterations"]))
+    return with_describing(asm, G, d, f_hz), dict(zip(CORNERS, (complex(v) for v in d)))
 
 
-def describing_fixed_point(asm, elements, f_hz: float, pads: Mapping[str, complex], iterations: int,
+def with_describing(asm, G: np.ndarray, d: np.ndarray, f_hz: float):
+    """``asm`` with each element's describing stiffness ``d`` (complex N/m) added at ``f_hz``:
+    ``Re(d) g g^T`` to K and ``Im(d) / omega g g^T`` to C (``G``: the elements' gradients, (p, n))."""
+    w = 2 * math.pi * f_hz
+    return replace(asm, K=asm.K + (G.T * d.real) @ G, C=asm.C + (G.T * (d.imag / w)) @ G,
+                   name=asm.name + "_linearised")
+
+
+def describing_fixed_point(asm, elements, G: np.ndarray, f_hz: float, pads: Mapping[str, complex], iterations: int,
                            start: np.ndarray | None = None, tol: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
     """(describing stiffness per element, N/m complex; extension amplitude per element, m) at the fixed
-    point of :func:`linearise`'s iteration, to ``tol`` relative in the amplitudes; ``start``: amplitudes
-    to start from (a warm start)."""
+    point of :func:`linearise`'s iteration, to ``tol`` relative in the amplitudes.  ``G``: the elements'
+    gradients (:func:`~pipeline.dynamics.friction.element_gradients`, computed once by the caller);
+    ``start``: amplitudes to start from (a warm start)."""
     w = 2 * math.pi * f_hz
-    G = element_gradients(asm, elements)
     F = np.array([e.slip_force_n for e in elements])
     k = np.array([e.stiffness_n_per_m for e in elements])
     u = np.array([complex(pads.get(name, 0.0)) for name in asm.inputs])
