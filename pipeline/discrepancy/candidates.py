@@ -14,34 +14,60 @@ Candidates (``candidate_library``):
   the seat, the occupant or ballast being a point mass) on four mounts at
   (+-SEAT_MOUNT_HALF_X, +-SEAT_MOUNT_HALF_Y) m about the seat reference point,
   between the floor and the cushion; the occupant's (ballast's) connection to
-  the floor now ends on the frame, its stiffness and damping scaled by
-  ``above`` (0.2..50, log, absent 1).  Total mount stiffness ``k_m = k5 / r``
+  the floor now ends on the frame, the cushion's stiffness and damping scaled
+  by ``above`` (0.2..1000, log, absent 1; for the 3-DOF human the cushion is
+  in series with the buttocks, so the connection tends to the buttocks' own
+  k4, c4 and the seat surface to the frame as ``above`` grows; at 1000, its
+  bound, the cushion is rigid: a seat mass that carries the occupant
+  directly).  Total mount stiffness ``k_m = k5 / r``
   with the compliance ratio ``r`` (0..20, absent 0: rigid mounts; fitted in
   square-root coordinates, fine near 0); total mount damping
   ``c_m = d * c5 k_m / k5`` (the cushion's time constant times ``d``,
   0.05..20, log).  So the compliance can sit above the mass (a frame under
   the cushion: r small), below it (a seat mass carrying the occupant, the
   cushion's compliance in its mount: ``above`` large, r near 1), or in a soft
-  suspension-like mount (r up to 20, a mount 0.05 x k5).  The frame's pitch and roll are the model's ``seat_pitch``
+  suspension-like mount (r up to 20, a mount 0.05 x k5).  Radii at their lower
+  bound are a frame that turns with the floor (a seat mass held parallel to
+  it); that and a rigid cushion are limits the form may end on.  The frame's centre
+  of gravity may lie ``cg_offset_x`` (m, -0.3..0.3, absent 0; negative:
+  towards the backrest) fore or aft of the seat reference point, around which
+  the cushion and the mounts stay, so its heave and pitch couple, as in a seat
+  whose backrest and recliner carry mass behind the cushion.  The frame's pitch and roll are the model's ``seat_pitch``
   and ``seat_roll`` (the cushion triangle's angles); without the frame those
   paths read the floor's angles.  Fingerprint: a resonance of the
   seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
-- ``powertrain_mode``: a mass ``m_pt`` (kg, 0..300, absent 0) on vertical
-  mounts at ``x_pt`` (m, 0.2..1.6, y = 0) of the body, mount frequency
-  ``f_pt`` (Hz, 5..20) and damping ratio ``zeta_pt`` (0.02..0.5):
-  a body resonance seen on every body path.
-- ``tyre_damping``: a viscous damper ``c_tyre`` (N s/m, 0..2000, absent 0)
-  parallel to each tyre: the height of the wheel-hop (hub) resonance.
+- ``powertrain_mode``: a mass ``m_pt`` (kg, 0..300, absent 0) with its CG at
+  ``x_pt`` (m, 0.2..1.6, y = 0) of the body, on a front and a rear vertical
+  mount (each half of the total, ``PT_MOUNT_HALF_X`` = 0.25 m either side of
+  their elastic centre, which lies ``e_pt`` (m, -0.2..0.2, absent 0) ahead of
+  the CG): bounce frequency ``f_pt`` (Hz, 5..20) and damping ratio
+  ``zeta_pt`` (0.02..0.5) with the body held still, and the pitch frequency
+  on the mounts ``f_pitch_pt`` (Hz, 3..60, log; its pitch inertia is
+  ``k d^2 / (2 pi f_pitch)^2``).  An offset ``e_pt`` couples bounce and pitch;
+  ``f_pitch_pt`` at its upper bound is a mass that does not pitch in the band
+  (a vertical mass on one mount, a form allowed to end there).  A body
+  resonance seen on every body path.
+- ``tyre_damping``: a viscous damper parallel to each tyre, ``c_tyre_front``
+  and ``c_tyre_rear`` (N s/m, 0..2000, absent 0): the height of the wheel-hop
+  (hub) resonance of each axle.
 - ``suspension_friction``: Coulomb friction ``F_front``, ``F_rear`` (N, 0..400,
-  absent 0) in the struts.  In the frequency domain it is linearised per
-  frequency and input amplitude by harmonic balance,
-  ``c_eq = 4 F_c / (pi omega X_rel)`` added to the strut damper, with X_rel the
-  strut's relative displacement amplitude, iterated to a fixed point
-  (Newton's method, at most ``FRICTION_ITERATIONS`` steps), capped at
-  ``c_stick`` (N s/m, 1e3..2e5, log; start 2e4): when a strut sticks, what
-  still moves and dissipates is the strut's rubber mounting, so the
-  equivalent damping of a sticking strut is that of its mounts, not infinite.
-  Amplitude dependent: the fingerprint of a change between input amplitudes.
+  absent 0) in each strut, in series with the stiffness ``k_mount`` (N/m,
+  2e4..2e7, log) of what holds the sliding parts (top-mount rubber, the
+  seal's and guide's own compliance): a Jenkins element beside the strut's
+  spring and damper, so a sticking strut is held by that stiffness, not made
+  rigid (at 2e7, the upper bound, sticking is as good as rigid: pure
+  Coulomb).  In the frequency domain it is linearised per frequency and input
+  amplitude by its describing function (Caughey's bilinear hysteresis,
+  :func:`pipeline.dynamics.describing_stiffness`) at the element's extension
+  amplitude, the strut's relative displacement amplitude, iterated to a fixed
+  point (Newton's method in ln amplitude, at most ``FRICTION_ITERATIONS``
+  steps).  Amplitude dependent: the fingerprint of a change between input
+  amplitudes.
+- ``strut_top_mount``: a top mount ``k_b = c / tau`` (``tau_front``,
+  ``tau_rear`` s, 0..0.03, absent 0) under the whole strut, spring and damper
+  together (a MacPherson strut's top mount): the strut's impedance
+  ``z = k + i w c`` becomes ``z k_b / (z + k_b)``, exactly, in the frequency
+  domain.
 - ``top_mount_stiffness``: a series stiffness ``k_tm = c / tau`` between the
   damper and the body (``tau_front``, ``tau_rear`` s, 0..0.03, absent 0: rigid
   mount; front and rear mounts and dampers differ), exactly
@@ -74,7 +100,7 @@ import numpy as np
 from pipeline.dynamics import Angle, Body, Connection, Junction, ModelSpec, Point, build_model
 
 CORNERS = ("FL", "FR", "RL", "RR")
-FRICTION_CAP = 20000.0  # N s/m: default c_stick (a sticking strut is held by its mounts, not a rigid link)
+FRICTION_MOUNT = 5e5  # N/m: start of k_mount, a strut top mount's rubber (of the order of 0.5-1 MN/m)
 
 
 # --------------------------------------------------------------------------- effect description
@@ -108,7 +134,7 @@ class Effect:
     description: str = ""
     apply: Callable | None = None       # (spec, values, ctx) -> spec (structural change)
     overrides: Callable | None = None   # (values, ctx) -> {connection/body edits} (parameter scale)
-    strut: Callable | None = None       # (values, ctx) -> {'tau': .., 'friction': {corner: F}}
+    strut: Callable | None = None       # (values, ctx) -> {'tau'|'tau_strut': {corner: s}, 'friction': {corner: F}, 'k_mount': N/m}
     bound_ok: tuple[int, ...] = ()
 
     @property
@@ -151,20 +177,29 @@ SEAT_MOUNT_HALF_Y = 0.20
 
 
 def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-    m_s, r, d, above, rho_p, rho_r = v
+    m_s, r, d, above, rho_p, rho_r, off = v
     if m_s <= 0 and r <= 0 and above == 1.0:
         return spec
     sx, sy = ctx.seat_point
     frame = Point("seat_frame", sx, sy)
     k_m = ctx.k5 / max(r, 1e-6)
     c_m = d * ctx.c5 * k_m / ctx.k5
+    seat = spec.outputs.get("seat")
+    if isinstance(seat, Junction):
+        # a 3-DOF occupant: its seat connection is the buttocks (k4, c4) in series with the cushion
+        # (k5, c5), the junction between them the seat surface; ``above`` scales the cushion only
+        series = lambda p, q: p * q / (p + q)
+        k_scale = series(seat.k_a, above * seat.k_b) / series(seat.k_a, seat.k_b)
+        c_scale = series(seat.c_a, above * seat.c_b) / series(seat.c_a, seat.c_b)
+    else:
+        k_scale = c_scale = above   # a ballast: its connection is the cushion
     occupant_bodies = {"ballast", "lower_torso"}
     cons = []
     for c in spec.connections:
         if _is_floor(c.a, ctx) and c.b.body in occupant_bodies:
-            c = replace(c, a=frame, k=c.k * above, c=c.c * above)
+            c = replace(c, a=frame, k=c.k * k_scale, c=c.c * c_scale)
         elif _is_floor(c.b, ctx) and c.a.body in occupant_bodies:
-            c = replace(c, b=frame, k=c.k * above, c=c.c * above)
+            c = replace(c, b=frame, k=c.k * k_scale, c=c.c * c_scale)
         cons.append(c)
     outs = dict(spec.outputs)
     rotates = m_s >= 0.01  # a massless frame (no inertia allowed) only translates: it turns with the floor
@@ -173,39 +208,47 @@ def _seat_frame(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
         for i, (dx, dy) in enumerate(((hx, hy), (hx, -hy), (-hx, hy), (-hx, -hy))):
             cons.append(Connection(f"seat_mount_{i + 1}", Point("body", sx + dx, sy + dy),
                                    Point("seat_frame", sx + dx, sy + dy), k_m / 4, c_m / 4))
-        body = Body("seat_frame", m_s, m_s * rho_p ** 2, m_s * rho_r ** 2, x=sx, y=sy,
+        body = Body("seat_frame", m_s, m_s * rho_p ** 2, m_s * rho_r ** 2, x=sx + off, y=sy,
                     labels={"z": "seat frame", "theta": "seat frame pitch", "phi": "seat frame roll"})
         outs["seat_pitch"] = Angle("seat_frame", "theta")
         outs["seat_roll"] = Angle("seat_frame", "phi")
     else:
         cons.append(Connection("seat_mounts", Point("body", sx, sy), frame, k_m, c_m))
         body = Body("seat_frame", 0.0, x=sx, y=sy, labels={"z": "seat frame"})
-    seat = outs.get("seat")
     if isinstance(seat, Junction) and _is_floor(seat.b, ctx):
-        outs["seat"] = replace(seat, b=frame)
+        outs["seat"] = replace(seat, b=frame, k_b=seat.k_b * above, c_b=seat.c_b * above)
     elif isinstance(seat, Point) and _is_floor(seat, ctx):
         outs["seat"] = frame
     outs["seat_frame"] = frame
     return replace(spec, bodies=list(spec.bodies) + [body], connections=cons, outputs=outs)
 
 
+PT_MOUNT_HALF_X = 0.25  # m: half the fore-aft spacing of an engine-gearbox unit's front and rear mounts
+
+
 def _powertrain(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-    m, f, zeta, x = v
+    m, f, zeta, x, f_pitch, e = v
     if m < 0.01:  # below 10 g the mounts' stiffness would fall under the assembly's conditioning check
         return spec
     k = m * (2 * np.pi * f) ** 2
     c = 2 * zeta * math.sqrt(k * m)
-    bodies = list(spec.bodies) + [Body("powertrain", m, x=x, y=0.0, labels={"z": "powertrain"})]
-    cons = list(spec.connections) + [Connection("powertrain_mounts", Point("body", x, 0.0),
-                                                Point("powertrain", x, 0.0), k, c)]
+    d = PT_MOUNT_HALF_X
+    inertia = k * d * d / (2 * np.pi * f_pitch) ** 2   # pitch on its mounts at f_pitch (elastic centre fixed)
+    bodies = list(spec.bodies) + [Body("powertrain", m, inertia, x=x, y=0.0,
+                                       labels={"z": "powertrain", "theta": "powertrain pitch"})]
+    cons = list(spec.connections) + [
+        Connection(f"powertrain_mount_{i + 1}", Point("body", x + e + dx, 0.0), Point("powertrain", x + e + dx, 0.0),
+                   k / 2, c / 2) for i, dx in enumerate((d, -d))]
     return replace(spec, bodies=bodies, connections=cons)
 
 
 def _tyre_damping(spec: ModelSpec, v, ctx: Context) -> ModelSpec:
-    (ct,) = v
-    if ct <= 0:
+    front, rear = v
+    if front <= 0 and rear <= 0:
         return spec
-    cons = [replace(c, c=c.c + ct) if c.name.startswith("tyre_") else c for c in spec.connections]
+    added = {"FL": front, "FR": front, "RL": rear, "RR": rear}
+    cons = [replace(c, c=c.c + added[c.name[5:]]) if c.name[5:] in added and c.name.startswith("tyre_") else c
+            for c in spec.connections]
     return replace(spec, connections=cons)
 
 
@@ -269,40 +312,45 @@ def candidate_library(ctx: Context) -> list[Effect]:
     """All candidate effects applicable to the baseline model of ``ctx``."""
     lib = [
         Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "above_scale",
-                                     "rho_pitch", "rho_roll"),
-               ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 50.0), (0.05, 1.2), (0.05, 1.2)),
-               (0.0, 0.0, 1.0, 1.0, 0.3, 0.3),
-               ("kg", "k5/k_mount", "x c5 k_m/k5", "x occupant's connection", "m", "m"),
-               (0,), (False, "sqrt", True, True, True, True),
-               starts=((12.0, 0.5, 1.0, 1.0, 0.3, 0.3), (12.0, 1.5, 1.0, 1.0, 0.3, 0.3),
-                       (25.0, 1.0, 1.0, 1.0, 0.3, 0.3), (6.0, 0.3, 2.0, 1.0, 0.3, 0.3),
-                       (15.0, 0.4, 3.0, 1.0, 0.6, 0.9), (20.0, 1.0, 1.0, 10.0, 0.3, 0.3),
-                       (15.0, 8.0, 3.0, 1.0, 0.3, 0.3)),
+                                     "rho_pitch", "rho_roll", "cg_offset_x"),
+               ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 1000.0), (0.05, 1.2), (0.05, 1.2), (-0.3, 0.3)),
+               (0.0, 0.0, 1.0, 1.0, 0.3, 0.3, 0.0),
+               ("kg", "k5/k_mount", "x c5 k_m/k5", "x occupant's connection", "m", "m", "m"),
+               (0,), (False, "sqrt", True, True, True, True, False),
+               starts=((12.0, 0.5, 1.0, 1.0, 0.3, 0.3, 0.0), (12.0, 1.5, 1.0, 1.0, 0.3, 0.3, 0.0),
+                       (25.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.0), (6.0, 0.3, 2.0, 1.0, 0.3, 0.3, 0.0),
+                       (15.0, 0.4, 3.0, 1.0, 0.6, 0.9, 0.0), (20.0, 1.0, 1.0, 10.0, 0.3, 0.3, 0.0),
+                       (15.0, 8.0, 3.0, 1.0, 0.3, 0.3, 0.0), (15.0, 0.4, 1.0, 1.0, 0.6, 0.9, -0.1)),
                fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
                description="seat-frame mass on its own mounts between floor and cushion",
-               apply=_seat_frame),
-        Effect("powertrain_mode", ("m_pt", "f_pt", "zeta_pt", "x_pt"),
-               ((0.0, 300.0), (5.0, 20.0), (0.02, 0.5), (0.2, 1.6)), (0.0, 12.0, 0.1, 1.0),
-               ("kg", "Hz", "-", "m"), (0,), (False, False, True, False),
-               starts=tuple((100.0, f, 0.1, 1.0) for f in (7.0, 9.5, 12.0, 14.5, 17.0)),
+               apply=_seat_frame, bound_ok=(3, 4, 5)),
+        Effect("powertrain_mode", ("m_pt", "f_pt", "zeta_pt", "x_pt", "f_pitch_pt", "e_pt"),
+               ((0.0, 300.0), (5.0, 20.0), (0.02, 0.5), (0.2, 1.6), (3.0, 60.0), (-0.2, 0.2)),
+               (0.0, 12.0, 0.1, 1.0, 60.0, 0.0),
+               ("kg", "Hz", "-", "m", "Hz", "m"), (0,), (False, False, True, False, True, False),
+               starts=tuple((100.0, f, 0.1, 1.0, 60.0, 0.0) for f in (7.0, 9.5, 12.0, 14.5, 17.0))
+               + ((150.0, 12.0, 0.1, 1.0, 9.0, 0.05), (150.0, 9.0, 0.1, 1.0, 13.0, -0.05)),
                fingerprint={"scope": "body", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
-               description="powertrain mass on vertical mounts on the body, at x_pt",
-               apply=_powertrain),
-        Effect("tyre_damping", ("c_tyre",), ((0.0, 2000.0),), (0.0,), ("N s/m",), (0,), (False,),
-               starts=((300.0,), (700.0,), (1400.0,)),
+               description="powertrain mass on a front and a rear mount on the body (bounce and pitch), CG at x_pt",
+               apply=_powertrain, bound_ok=(4,)),
+        Effect("tyre_damping", ("c_tyre_front", "c_tyre_rear"), ((0.0, 2000.0), (0.0, 2000.0)), (0.0, 0.0),
+               ("N s/m", "N s/m"), (0, 1), (False, False),
+               starts=((300.0, 300.0), (700.0, 700.0), (1400.0, 1400.0), (1000.0, 200.0), (200.0, 1000.0)),
                fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (8.0, 25.0)},
-               description="viscous damping parallel to each tyre (hub-mode height)",
+               description="viscous damping parallel to each tyre, front and rear (hub-mode height)",
                apply=_tyre_damping),
-        Effect("suspension_friction", ("F_front", "F_rear", "c_stick"), ((0.0, 400.0), (0.0, 400.0), (1e3, 2e5)),
-               (0.0, 0.0, FRICTION_CAP), ("N", "N", "N s/m"), (0, 1), (False, False, True),
-               starts=((100.0, 100.0, FRICTION_CAP), (200.0, 50.0, FRICTION_CAP), (100.0, 100.0, 5000.0)),
+        Effect("suspension_friction", ("F_front", "F_rear", "k_mount"), ((0.0, 400.0), (0.0, 400.0), (2e4, 2e7)),
+               (0.0, 0.0, FRICTION_MOUNT), ("N", "N", "N/m"), (0, 1), (False, False, True),
+               starts=((100.0, 100.0, FRICTION_MOUNT), (200.0, 50.0, FRICTION_MOUNT), (100.0, 100.0, 5e6),
+                       (100.0, 100.0, 1e5)),
                fingerprint={"scope": "body", "kinds": {"amplitude_dependence", "shifted_resonance", "level"},
                             "band": (0.0, 25.0), "needs_when_testable": "amplitude_dependence"},
-               description="Coulomb friction in the struts (harmonic-balance equivalent damping per amplitude)",
+               description="Coulomb friction in the struts through a mount stiffness (Jenkins element; "
+                           "describing function per amplitude)",
                strut=lambda v, ctx: {"friction": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]},
-                                     "c_stick": v[2] if len(v) > 2 else FRICTION_CAP},
+                                     "k_mount": v[2]},
                bound_ok=(2,)),
         Effect("top_mount_stiffness", ("tau_front", "tau_rear"), ((0.0, 0.03), (0.0, 0.03)), (0.0, 0.0),
                ("s (= c/k_tm)", "s (= c/k_tm)"), (0, 1), (False, False),
@@ -311,6 +359,12 @@ def candidate_library(ctx: Context) -> list[Effect]:
                description="series stiffness k_tm = c/tau in the damper mountings, front and rear (damping falls "
                            "off above 1/(2 pi tau))",
                strut=lambda v, ctx: {"tau": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]}}),
+        Effect("strut_top_mount", ("tau_front", "tau_rear"), ((0.0, 0.03), (0.0, 0.03)), (0.0, 0.0),
+               ("s (= c/k_b)", "s (= c/k_b)"), (0, 1), (False, False),
+               starts=((0.002, 0.002), (0.005, 0.005), (0.012, 0.012), (0.005, 0.001), (0.001, 0.005)),
+               fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (3.0, 25.0)},
+               description="series stiffness k_b = c/tau under the whole strut (spring and damper), front and rear",
+               strut=lambda v, ctx: {"tau_strut": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]}}),
     ]
     for name in PARAMETERS:
         if not parameter_available(name, ctx.spec):

@@ -5,9 +5,10 @@ assembles it (:mod:`pipeline.dynamics.assembly`); :func:`predict` solves
 ``(K + s C + s^2 M + sum_j dZ_j(s) g_j g_j^T) X = (B_k + s B_c) u``, ``s = i w``,
 for every frequency of the measured table in one batched solve (the core is
 :func:`pipeline.dynamics.response.dynamic_stiffness`), ``dZ_j`` being a
-strut's extra impedance: the top mount's exact elimination, and Coulomb
-friction's harmonic-balance equivalent damping, found per frequency and
-amplitude by Newton's method on its fixed point (warm-started from the last
+strut's extra impedance: the top mount's exact elimination, and the
+describing stiffness of Coulomb friction through its mount (a Jenkins
+element), found per frequency and amplitude by Newton's method on its fixed
+point in the struts' extension amplitudes (warm-started from the last
 solution held in a :class:`FrictionStarts` the caller owns).
 """
 
@@ -19,12 +20,12 @@ from typing import Sequence
 
 import numpy as np
 
-from pipeline.dynamics import assemble, pad_kinematics
+from pipeline.dynamics import assemble, describing_stiffness, describing_stiffness_slope, pad_kinematics
 from pipeline.dynamics.models import CORNER_PATTERNS
 from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.response import dynamic_stiffness, input_forces
 
-from .candidates import CORNERS, FRICTION_CAP, Context
+from .candidates import CORNERS, FRICTION_MOUNT, Context
 
 FRICTION_ITERATIONS = 30
 
@@ -35,16 +36,18 @@ class Realised:
     asm: object
     strut_g: dict            # corner -> gradient over the DOFs of the strut's relative displacement
     strut_c: dict            # corner -> damper c of the strut (N s/m)
-    tau: dict = field(default_factory=dict)   # corner -> top-mount time constant c/k_tm (s)
-    friction: dict = field(default_factory=dict)
-    c_stick: float = FRICTION_CAP   # N s/m, the cap of the friction's equivalent damping
+    strut_k: dict = field(default_factory=dict)   # corner -> strut spring k (N/m)
+    tau: dict = field(default_factory=dict)   # corner -> damper-bush time constant c/k_tm (s)
+    tau_strut: dict = field(default_factory=dict)   # corner -> whole-strut top mount time constant c/k_b (s)
+    friction: dict = field(default_factory=dict)   # corner -> Coulomb slip force (N)
+    k_mount: float = FRICTION_MOUNT   # N/m, the stiffness in series with the friction's slider
 
 
 def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Realised:
     """Apply the (effect, values) steps to the baseline spec (parameter scales first) and assemble."""
     spec = ctx.spec
     ordered = sorted(steps, key=lambda s: 0 if s[0].name.startswith("parameter:") else 1)
-    tau, friction, c_stick = {}, {}, FRICTION_CAP
+    tau, tau_strut, friction, k_mount = {}, {}, {}, FRICTION_MOUNT
     for eff, vals in ordered:
         if eff.apply is not None:
             spec = eff.apply(spec, tuple(vals), ctx)
@@ -52,16 +55,19 @@ def realise(ctx: Context, steps: Sequence[tuple[Effect, Sequence[float]]]) -> Re
             st = eff.strut(tuple(vals), ctx)
             for c, t in st.get("tau", {}).items():
                 tau[c] = tau.get(c, 0.0) + t
+            for c, t in st.get("tau_strut", {}).items():
+                tau_strut[c] = tau_strut.get(c, 0.0) + t
             for c, F in st.get("friction", {}).items():
                 friction[c] = friction.get(c, 0.0) + F
-            c_stick = st.get("c_stick", c_stick)
+            k_mount = st.get("k_mount", k_mount)
     asm = assemble(spec)
-    g, cs = {}, {}
+    g, cs, ks = {}, {}, {}
     for con in spec.connections:
         if con.name.startswith("suspension_"):
             c = con.name.split("_", 1)[1]
-            g[c], cs[c] = asm.point_gradient(con.b)[0] - asm.point_gradient(con.a)[0], con.c
-    return Realised(asm, g, cs, {k: v for k, v in tau.items() if v > 0}, {k: v for k, v in friction.items() if v > 0}, c_stick)
+            g[c], cs[c], ks[c] = asm.point_gradient(con.b)[0] - asm.point_gradient(con.a)[0], con.c, con.k
+    positive = lambda d: {k: v for k, v in d.items() if v > 0}
+    return Realised(asm, g, cs, ks, positive(tau), positive(tau_strut), positive(friction), k_mount)
 
 
 # --------------------------------------------------------------------------- prediction
@@ -155,10 +161,18 @@ def _system(rm: Realised, f: np.ndarray):
     corners = [c for c in CORNERS if c in rm.strut_g]
     G = np.array([rm.strut_g[c] for c in corners])            # (j, n)
     GG = np.einsum("ji,jk->jik", G, G)                         # (j, n, n)
-    if any(rm.tau.get(c, 0.0) > 0 for c in corners):
-        cj = np.array([rm.strut_c[c] for c in corners])
-        tj = np.array([rm.tau.get(c, 0.0) for c in corners])
-        dZ = s[:, None] * cj[None] / (1 + s[:, None] * tj[None]) - s[:, None] * cj[None]   # (F, j)
+    if any(rm.tau.get(c, 0.0) > 0 or rm.tau_strut.get(c, 0.0) > 0 for c in corners):
+        # the strut's impedance, spring k beside damper c, replaced exactly: a damper bush
+        # k_tm = c / tau in series with the damper, then a top mount k_b = c / tau_s under the whole strut
+        cj = np.array([rm.strut_c[c] for c in corners])[None]
+        kj = np.array([rm.strut_k[c] for c in corners])[None]
+        tj = np.array([rm.tau.get(c, 0.0) for c in corners])[None]
+        ts = np.array([rm.tau_strut.get(c, 0.0) for c in corners])[None]
+        sw = s[:, None]
+        z = kj + sw * cj / (1 + sw * tj)
+        kb = cj / np.where(ts > 0, ts, 1.0)
+        z = np.where(ts > 0, z * kb / (z + kb), z)
+        dZ = z - (kj + sw * cj)                                  # (F, j)
         A = A + np.tensordot(dZ, GG, axes=(1, 0))
     return A, s, corners, G, GG
 
@@ -185,15 +199,12 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionSta
     X = np.linalg.solve(A, rhs[..., None])[..., 0]
     if not rm.friction:
         return X, s, u
-    Fc = np.array([rm.friction.get(c, 0.0) for c in corners])
-    w = np.abs(s)
-    amp = grp.amplitude_m
-    cap = math.log(rm.c_stick)
+    Fc = np.array([rm.friction.get(c, 0.0) for c in corners])[None]      # (1, j)
+    amp = grp.amplitude_m[:, None]                                        # (F, 1)
+    floor = math.log(1e-12)
 
-    def target(X):  # log of the harmonic-balance damping for the current response
-        xrel = np.abs(X @ G.T) * amp[:, None]
-        return np.clip(np.log(4 * np.maximum(Fc[None], 1e-9) / (np.pi * w[:, None] * np.maximum(xrel, 1e-12))),
-                       -14.0, cap)
+    def target(X):  # ln of each strut's extension amplitude for the current response
+        return np.maximum(np.log(np.maximum(np.abs(X @ G.T) * amp, 1e-300)), floor)
 
     # warm start from the last fixed point of this group; the answer is the same to tol
     key = (grp.mode, grp.amp, grp.f.tobytes(), tuple(corners))
@@ -201,14 +212,16 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionSta
     last = starts.get(key) if starts is not None else None
     if last is not None and last.shape == l.shape:
         l = last
-    # fixed point l = L(l) in l = ln c_eq (per frequency and strut) by Newton's method: with
-    # Af X = rhs, dX/dl_j = -Af^-1 g_j (s c_j g_j . X), so dL_i/dl_j = -Re(conj(x_i) dx_i/dl_j)/|x_i|^2,
-    # x_i = g_i . X, from one extra solve with the strut gradients as right-hand sides
+    # fixed point l = L(l) in l = ln a (per frequency and strut), the element's describing stiffness
+    # Z_j(a_j) added across strut j, by Newton's method: with Af X = rhs, dX/dl_j = -Af^-1 g_j Z'_j x_j
+    # (Z' = a dZ/da), so dL_i/dl_j = Re(conj(x_i) dx_i/dl_j)/|x_i|^2, x_i = g_i . X, from one extra
+    # solve with the strut gradients as right-hand sides
     nj = len(corners)
     eye = np.eye(nj)[None]
     for _ in range(FRICTION_ITERATIONS):
-        c = np.exp(l)
-        Af = A + np.tensordot(s[:, None] * c, GG, axes=(1, 0))
+        a = np.exp(l)
+        Z = describing_stiffness(a, Fc, rm.k_mount)
+        Af = A + np.tensordot(Z, GG, axes=(1, 0))
         sol = np.linalg.solve(Af, np.concatenate([rhs[..., None], np.repeat(G.T[None], len(s), 0)], axis=2))
         X, Y = sol[..., 0], sol[..., 1:]                          # (F, n), (F, n, j)
         x = X @ G.T                                                # (F, j)
@@ -217,12 +230,11 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionSta
         if np.max(np.abs(g)) < tol:
             break
         GY = np.einsum("in,fnj->fij", G, Y)                        # g_i . Af^-1 g_j
-        dx = -GY * (s[:, None] * c * x)[:, None, :]                # dx_i/dl_j
-        dL = -np.real(np.conj(x)[:, :, None] * dx) / np.maximum(np.abs(x) ** 2, 1e-300)[:, :, None]
-        free = (L > -14.0 + 1e-9) & (L < cap - 1e-9)
-        dL = dL * free[:, :, None]
+        dx = -GY * (describing_stiffness_slope(a, Fc, rm.k_mount) * x)[:, None, :]   # dx_i/dl_j
+        dL = np.real(np.conj(x)[:, :, None] * dx) / np.maximum(np.abs(x) ** 2, 1e-300)[:, :, None]
+        dL = dL * (L > floor + 1e-9)[:, :, None]
         step = np.linalg.solve(eye - dL, g[..., None])[..., 0]
-        l = np.minimum(l + np.clip(step, -2.0, 2.0), cap)
+        l = l + np.clip(step, -2.0, 2.0)
     if starts is not None:
         starts.remember(key, l)
     return X, s, u

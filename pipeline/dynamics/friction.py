@@ -84,6 +84,20 @@ def element_gradients(asm: Assembled, elements: Sequence[JenkinsElement]) -> np.
     return np.array(rows, dtype=float).reshape(len(rows), asm.n)
 
 
+def _yield_state(amplitude_m, slip_force_n, stiffness_n_per_m):
+    """Broadcast (a, F, k), which elements have friction (``active``), which slide (``a > x_y``), and
+    for those the amplitude ``aa``, the yield extension ``xs = F / k`` and ``cos(beta) = 1 - 2 xs / aa``
+    (1 elsewhere, so every branch stays finite)."""
+    a, F, k = np.broadcast_arrays(np.abs(np.asarray(amplitude_m, dtype=float)),
+                                  np.asarray(slip_force_n, dtype=float), np.asarray(stiffness_n_per_m, dtype=float))
+    active = (F > 0) & (k > 0)
+    xy = np.where(active, F / np.where(active, k, 1.0), np.inf)
+    slide = active & (a > xy)
+    aa = np.where(slide, a, 1.0)
+    xs = np.where(slide, xy, 0.0)
+    return F, k, active, slide, aa, xs, 1.0 - 2.0 * xs / aa
+
+
 def describing_stiffness(amplitude_m, slip_force_n, stiffness_n_per_m) -> np.ndarray:
     """Complex describing-function stiffness (N/m) of a Jenkins element for a sine extension.
 
@@ -95,16 +109,25 @@ def describing_stiffness(amplitude_m, slip_force_n, stiffness_n_per_m) -> np.nda
     Independent of frequency (rate-independent hysteresis).  The arguments broadcast (one
     value per element); an element without slip force (``F = 0``) or spring gives 0.
     """
-    a, F, k = np.broadcast_arrays(np.abs(np.asarray(amplitude_m, dtype=float)),
-                                  np.asarray(slip_force_n, dtype=float), np.asarray(stiffness_n_per_m, dtype=float))
-    active = (F > 0) & (k > 0)
-    xy = np.where(active, F / np.where(active, k, 1.0), np.inf)
-    slide = active & (a > xy)
-    aa = np.where(slide, a, 1.0)
-    beta = np.arccos(np.where(slide, 1.0 - 2.0 * xy / aa, 1.0))
-    sliding = k / math.pi * (beta - 0.5 * np.sin(2 * beta)) + 1j * 4 * F * (aa - np.where(slide, xy, 0.0)) / (
-        math.pi * aa * aa)
+    F, k, active, slide, aa, xs, cos_b = _yield_state(amplitude_m, slip_force_n, stiffness_n_per_m)
+    beta = np.arccos(cos_b)
+    sliding = k / math.pi * (beta - 0.5 * np.sin(2 * beta)) + 1j * 4 * F * (aa - xs) / (math.pi * aa * aa)
     return np.where(slide, sliding, np.where(active, k + 0j, 0j))
+
+
+def describing_stiffness_slope(amplitude_m, slip_force_n, stiffness_n_per_m) -> np.ndarray:
+    """``a dZ/da`` (N/m) of :func:`describing_stiffness` ``Z(a)``: its derivative in ``ln a``.
+
+    Differentiating the sliding branch with ``cos(beta) = 1 - 2 x_y / a``
+    (``d beta / da = -2 x_y / (a^2 sin beta)``): the storage part gives
+    ``-(4 F / (pi a)) sin(beta)`` and the loss part ``(4 F / pi) (2 x_y / a^2 - 1 / a)``.
+    Zero while the element sticks (``a <= x_y``: ``Z = k``).  For Newton's method on the
+    harmonic-balance fixed point in the extension amplitude (:mod:`pipeline.discrepancy.evaluate`).
+    """
+    F, k, active, slide, aa, xs, cos_b = _yield_state(amplitude_m, slip_force_n, stiffness_n_per_m)
+    sin_b = np.sqrt(np.maximum(1.0 - cos_b * cos_b, 0.0))
+    slope = -4 * F * sin_b / (math.pi * aa) + 1j * 4 * F / math.pi * (2 * xs / (aa * aa) - 1 / aa)
+    return np.where(slide, slope, 0j)
 
 
 @dataclass(frozen=True)

@@ -57,7 +57,7 @@ def test_paths_resolve_to_model_outputs_and_references(ctx):
         resolve_path("knee/pad", "heave", outs)
     # with a seat frame the cushion triangle's angles are the frame's
     seat = C.get_effect("seat_cushion_mode", ctx)
-    framed = V.realise(ctx, [(seat, (14.0, 0.3, 1.0, 1.0, 0.6, 0.9))]).asm.outputs
+    framed = V.realise(ctx, [(seat, (14.0, 0.3, 1.0, 1.0, 0.6, 0.9, 0.0))]).asm.outputs
     assert resolve_path("seat_pitch/floor_pitch", "pitch", framed) == ("seat_pitch", "floor_pitch")
     assert resolve_path("seat_roll/pad_roll", "roll", framed) == ("seat_roll", "pad_roll")
 
@@ -71,7 +71,7 @@ def test_seat_frame_rotation_is_a_rotational_sdof_on_the_floor(ctx):
     c_m = d * ctx.c5 * k_m / ctx.k5
     f = np.linspace(1.0, 25.0, 49)
     sk = S.design(f, (80.0,), {"pitch": ("seat_pitch/floor_pitch",), "roll": ("seat_roll/floor_roll",)})
-    got = S.synthesise(ctx, [(seat, (m, r, d, 1.0, rho_p, rho_r))], sk, sigma=0.0)
+    got = S.synthesise(ctx, [(seat, (m, r, d, 1.0, rho_p, rho_r, 0.0))], sk, sigma=0.0)
     w = 2 * np.pi * f
     for mode, h, rho in (("pitch", C.SEAT_MOUNT_HALF_X, rho_p), ("roll", C.SEAT_MOUNT_HALF_Y, rho_r)):
         K, Cr, I = k_m * h * h, c_m * h * h, m * rho * rho
@@ -150,19 +150,22 @@ def test_top_mount_elimination_equals_a_massless_node_model(ctx):
         np.testing.assert_allclose(s["magnitude"].to_numpy(), H, rtol=1e-8)
 
 
-def test_friction_equivalent_damping_is_amplitude_dependent(ctx):
+def test_friction_is_amplitude_dependent(ctx):
+    """Small inputs stick: the struts carry their mounts' stiffness, so the body mode moves up; large
+    inputs slide: the friction damps the body mode below the car without friction."""
     fr = C.get_effect("suspension_friction", ctx)
     sk = S.design(FREQS, (20.0, 200.0), {"heave": ("floor/pad",)})
-    H = S.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], sk, sigma=0.0)
+    H = S.synthesise(ctx, [(fr, (150.0, 100.0, 5e5))], sk, sigma=0.0)
     H0 = S.synthesise(ctx, [], sk, sigma=0.0)
     lo, hi = (H["input_amplitude_mm"] * H["frequency_hz"] < 10), (H["input_amplitude_mm"] * H["frequency_hz"] > 10)
-    peak = lambda t, m: t.loc[m, "magnitude"].max()
-    assert peak(H, lo) < peak(H, hi) < peak(H0, hi)  # more friction damping at the small amplitude
+    peak_f = lambda t, m: t.loc[t.loc[m, "magnitude"].idxmax(), "frequency_hz"]
+    assert peak_f(H, lo) > 1.5 * peak_f(H, hi)
+    assert H.loc[hi, "magnitude"].max() < 0.95 * H0.loc[hi, "magnitude"].max()
 
 
 def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     seat = C.get_effect("seat_cushion_mode", ctx)
-    tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.03, seed=1))
+    tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 1.0, 0.3, 0.3, 0.0))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     # the frame + ballast react on the floor too, so body paths may be flagged; seat/floor must be
@@ -173,7 +176,7 @@ def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     assert FP.compatible(C.get_effect("seat_cushion_mode", ctx), seat_only)[0]
     assert not FP.compatible(C.get_effect("seat_cushion_mode", ctx), {"scope": "body", "kinds": ["level"]})[0]
     fr = C.get_effect("suspension_friction", ctx)
-    tab = normalise(S.synthesise(ctx, [(fr, (150.0, 100.0, 2e4))], skeleton, sigma=0.03, seed=1))
+    tab = normalise(S.synthesise(ctx, [(fr, (150.0, 100.0, 5e5))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
     fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H_base)
     assert "amplitude_dependence" in fp["kinds"]
@@ -209,7 +212,7 @@ def test_null_data_gives_none(ctx, skeleton):
 
 def test_hidden_powertrain_is_named_and_the_gap_shrinks(ctx, skeleton):
     pt = C.get_effect("powertrain_mode", ctx)
-    tab = S.synthesise(ctx, [(pt, (140.0, 13.0, 0.1, 1.0))], skeleton, sigma=0.03, seed=5)
+    tab = S.synthesise(ctx, [(pt, (140.0, 13.0, 0.1, 1.0, 60.0, 0.0))], skeleton, sigma=0.03, seed=5)
     res = run(tab, "ballast:51", Settings(n_bootstrap=3))
     assert res["effects"] == ["powertrain_mode"], res["verdict"]
     step = res["steps"][0]
@@ -227,7 +230,7 @@ def test_human_occupant_baseline_and_seat_mode(skeleton):
     H0 = S.synthesise(ctx, [], skeleton, sigma=0.0)
     Ha = S.synthesise(ctx, [(seat, seat.absent)], skeleton, sigma=0.0)
     assert np.abs(np.log(H0["magnitude"] / Ha["magnitude"])).max() < 1e-6
-    Hs = S.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 1.0, 0.3, 0.3))], skeleton, sigma=0.0)
+    Hs = S.synthesise(ctx, [(seat, (15.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.0))], skeleton, sigma=0.0)
     sel = H0["path"] == "seat/floor"
     assert np.abs(np.log(Hs["magnitude"] / H0["magnitude"]))[sel].max() > 0.05
 
@@ -237,7 +240,7 @@ def test_cli_writes_effects_json_tables_and_figures(ctx, tmp_path):
 
     sk = S.design(FREQS, (80.0,))
     tyre = C.get_effect("tyre_damping", ctx)
-    tab = S.synthesise(ctx, [(tyre, (600.0,))], sk, sigma=0.03, seed=2)
+    tab = S.synthesise(ctx, [(tyre, (600.0, 600.0))], sk, sigma=0.03, seed=2)
     f = tmp_path / "measured.csv"
     tab.to_csv(f, index=False)
     assert main(["discrepancy-table", "--measured", str(f), "--occupant", "ballast:51", "--reports",

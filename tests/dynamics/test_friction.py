@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 from pipeline.dynamics import Body, Connection, ModelSpec, Point, assemble, time_response
-from pipeline.dynamics.friction import (JenkinsElement, describing_stiffness, element_gradients,
+from pipeline.dynamics.friction import (JenkinsElement, describing_stiffness, describing_stiffness_slope, element_gradients,
                                         jenkins_time_response)
 
 
@@ -119,6 +119,21 @@ def test_describing_stiffness_is_the_loops_first_harmonic(ratio):
     F, k = 100.0, 500000.0
     a = ratio * F / k
     assert complex(describing_stiffness(a, F, k)) == pytest.approx(loop_first_harmonic(a, F, k), rel=2e-3, abs=1.0)
+
+
+@pytest.mark.parametrize("ratio", [1.3, 3.0, 20.0])
+def test_describing_stiffness_slope_is_the_loops_derivative_in_ln_a(ratio):
+    # a dZ/da against a central difference in ln a of the first harmonic of loops computed by hand
+    F, k, h = 100.0, 500000.0, 0.02
+    a = ratio * F / k
+    fd = (loop_first_harmonic(a * math.exp(h), F, k) - loop_first_harmonic(a * math.exp(-h), F, k)) / (2 * h)
+    got = complex(describing_stiffness_slope(a, F, k))
+    assert abs(got - fd) < 0.01 * abs(complex(describing_stiffness(a, F, k))) + 2.0
+
+
+def test_describing_stiffness_slope_is_zero_while_sticking():
+    assert describing_stiffness_slope(0.5 * 100.0 / 500000.0, 100.0, 500000.0) == 0
+    assert describing_stiffness_slope(1e-3, 0.0, 500000.0) == 0
 
 
 def test_describing_stiffness_limits():

@@ -1,0 +1,112 @@
+"""The candidate forms against the independent reference car (tests/discrepancy/refcar).
+
+Where a reference-car variant lies inside a candidate's family, the candidate at the matching
+values must give the reference car's transmissibility on every path: the candidate can represent
+the physics, not only its own template.  The reference car is written with its own matrices and
+imports nothing from the pipeline.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from refcar import car  # noqa: E402
+
+from pipeline.discrepancy import candidates as C  # noqa: E402
+from pipeline.discrepancy import evaluate as V  # noqa: E402
+from pipeline.discrepancy.gap import normalise  # noqa: E402
+
+from . import synthetic as S  # noqa: E402
+
+FREQS = np.round(np.arange(0.5, 20.01, 0.5), 3)
+PATHS = {"heave": ("floor/pad", "seat/pad", "seat/floor"),
+         "pitch": ("floor_pitch/pad_pitch", "floor/pad_pitch", "seat/floor_pitch"),
+         "roll": ("floor_roll/pad_roll", "floor/pad_roll", "seat/floor_roll")}
+
+
+def candidate_response(occupant, steps):
+    ctx = C.Context(occupant)
+    d = normalise(S.design(FREQS, (80.0,), PATHS).assign(magnitude=1.0))
+    rm = V.realise(ctx, [(C.get_effect(name, ctx), vals) for name, vals in steps])
+    return d, V.predict(rm, V.make_groups(d, rm.asm.outputs), len(d))
+
+
+def worst(occupant, steps, hidden):
+    """Largest |H_candidate / H_reference - 1| over every path, mode and frequency (complex)."""
+    d, H = candidate_response(occupant, steps)
+    model = car.build_model(occupant, hidden)
+    out = 0.0
+    for (mode, path), sub in d.groupby(["mode", "path"]):
+        ref = car.frequency_response(model, mode, [path], sub["frequency_hz"].to_numpy())[path]
+        out = max(out, float(np.max(np.abs(H[sub.index] / ref - 1))))
+    return out
+
+
+@pytest.mark.parametrize("occupant", ["ballast:51", "human"])
+def test_pitching_powertrain_is_the_reference_cars_pitching_mounts(occupant):
+    m, f, zeta, x, rho = 150.0, 11.0, 0.1, 1.1, 0.3
+    hidden = [car.Hidden("powertrain", "pitching_mounts", {"mass_kg": m, "bounce_hz": f, "damping_ratio": zeta,
+                                                           "x_m": x, "half_spacing_m": C.PT_MOUNT_HALF_X,
+                                                           "gyration_m": rho})]
+    f_pitch = f * C.PT_MOUNT_HALF_X / rho            # k d^2 / (m rho^2) = (2 pi f d / rho)^2
+    assert worst(occupant, [("powertrain_mode", (m, f, zeta, x, f_pitch, 0.0))], hidden) < 1e-6
+    # and the change it makes is large: the comparison can fail
+    assert worst(occupant, [], hidden) > 0.1
+
+
+def test_powertrain_that_does_not_pitch_is_the_single_mount():
+    m, f, zeta, x = 120.0, 13.0, 0.15, 0.9
+    hidden = [car.Hidden("powertrain", "single_mount", {"mass_kg": m, "bounce_hz": f, "damping_ratio": zeta, "x_m": x})]
+    assert worst("ballast:51", [("powertrain_mode", (m, f, zeta, x, 60.0, 0.0))], hidden) < 0.01
+    assert worst("ballast:51", [("powertrain_mode", (m, f, zeta, x, 9.0, 0.0))], hidden) > 0.02
+
+
+@pytest.mark.parametrize("occupant", ["ballast:51", "human"])
+def test_seat_frame_is_the_reference_cars_frame_under_cushion(occupant):
+    m, kx, zeta, rp, rr = 14.0, 3.0, 0.2, 0.35, 0.5
+    hidden = [car.Hidden("seat", "frame_under_cushion", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta,
+                                                         "gyration_pitch_m": rp, "gyration_roll_m": rr})]
+    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
+    ctx = C.Context(occupant)
+    assert C.SEAT_MOUNT_HALF_X == C.SEAT_MOUNT_HALF_Y == car.FRAME_MOUNT_OFFSET
+    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1.0, rp, rr, 0.0)
+    assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 1e-6
+    assert worst(occupant, [], hidden) > 0.1
+
+
+
+@pytest.mark.parametrize("variant,candidate", [("damper_bush", "top_mount_stiffness"), ("strut_mount", "strut_top_mount")])
+def test_top_mounts_are_the_reference_cars_mounts(variant, candidate):
+    kf, kr = 0.4e6, 1.5e6
+    hidden = [car.Hidden("top_mount", variant, {"front_n_m": kf, "rear_n_m": kr})]
+    ctx = C.Context("human")
+    vals = (ctx.strut_damping["FL"] / kf, ctx.strut_damping["RL"] / kr)
+    assert worst("human", [(candidate, vals)], hidden) < 1e-6
+    other = "strut_top_mount" if candidate == "top_mount_stiffness" else "top_mount_stiffness"
+    assert worst("human", [(other, vals)], hidden) > 0.01   # the two forms differ
+
+
+def test_tyre_damping_per_axle_is_the_reference_cars():
+    hidden = [car.Hidden("tyre_damping", "per_axle", {"front_ns_m": 1500.0, "rear_ns_m": 200.0})]
+    assert worst("ballast:51", [("tyre_damping", (1500.0, 200.0))], hidden) < 1e-6
+    assert worst("ballast:51", [("tyre_damping", (850.0, 850.0))], hidden) > 0.01
+
+
+@pytest.mark.parametrize("occupant", ["ballast:51", "human"])
+def test_seat_mass_that_carries_the_occupant_is_the_frame_under_a_rigid_cushion(occupant):
+    """The reference car's seat mass carrying the occupant (the cushion's compliance in its mount, the
+    human's lower torso on it through the buttocks): the frame with ``above`` at its bound (1000) and
+    radii at theirs (the mass turns with the floor)."""
+    m, kx, zeta = 12.0, 0.5, 0.15
+    hidden = [car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
+    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
+    ctx = C.Context(occupant)
+    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1000.0, 0.05, 0.05, 0.0)
+    assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
+    assert worst(occupant, [], hidden) > 0.1
