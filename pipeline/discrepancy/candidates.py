@@ -10,7 +10,7 @@ Candidates (``candidate_library``):
 
 - ``seat_cushion_mode``: a seat frame of mass ``m_seat`` (kg, 0..40, absent 0)
   with pitch and roll radii of gyration ``rho_pitch``, ``rho_roll`` (m,
-  0.05..1.2; effective values: frame plus the occupant's rotary inertia about
+  0.01..1.2; effective values: frame plus the occupant's rotary inertia about
   the seat, the occupant or ballast being a point mass) on four mounts at
   (+-SEAT_MOUNT_HALF_X, +-SEAT_MOUNT_HALF_Y) m about the seat reference point,
   between the floor and the cushion; the occupant's (ballast's) connection to
@@ -313,14 +313,15 @@ def candidate_library(ctx: Context) -> list[Effect]:
     lib = [
         Effect("seat_cushion_mode", ("m_seat", "compliance_ratio", "mount_damping_scale", "above_scale",
                                      "rho_pitch", "rho_roll", "cg_offset_x"),
-               ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 1000.0), (0.05, 1.2), (0.05, 1.2), (-0.3, 0.3)),
+               ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 1000.0), (0.01, 1.2), (0.01, 1.2), (-0.3, 0.3)),
                (0.0, 0.0, 1.0, 1.0, 0.3, 0.3, 0.0),
                ("kg", "k5/k_mount", "x c5 k_m/k5", "x occupant's connection", "m", "m", "m"),
                (0,), (False, "sqrt", True, True, True, True, False),
                starts=((12.0, 0.5, 1.0, 1.0, 0.3, 0.3, 0.0), (12.0, 1.5, 1.0, 1.0, 0.3, 0.3, 0.0),
                        (25.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.0), (6.0, 0.3, 2.0, 1.0, 0.3, 0.3, 0.0),
                        (15.0, 0.4, 3.0, 1.0, 0.6, 0.9, 0.0), (20.0, 1.0, 1.0, 10.0, 0.3, 0.3, 0.0),
-                       (15.0, 8.0, 3.0, 1.0, 0.3, 0.3, 0.0), (15.0, 0.4, 1.0, 1.0, 0.6, 0.9, -0.1)),
+                       (15.0, 8.0, 3.0, 1.0, 0.3, 0.3, 0.0), (15.0, 0.4, 1.0, 1.0, 0.6, 0.9, -0.1),
+                       (20.0, 0.7, 1.0, 1000.0, 0.02, 0.02, 0.0), (20.0, 10.0, 1.0, 1.0, 0.02, 0.02, 0.0)),   # seat mass, suspension
                fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
                description="seat-frame mass on its own mounts between floor and cushion",

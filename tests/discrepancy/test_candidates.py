@@ -107,6 +107,19 @@ def test_seat_mass_that_carries_the_occupant_is_the_frame_under_a_rigid_cushion(
     hidden = [car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
     k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
     ctx = C.Context(occupant)
-    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1000.0, 0.05, 0.05, 0.0)
+    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1000.0, 0.01, 0.01, 0.0)
+    assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
+    assert worst(occupant, [], hidden) > 0.1
+
+
+@pytest.mark.parametrize("occupant", ["ballast:51", "human"])
+def test_suspension_seat_is_a_frame_on_soft_mounts_that_turns_with_the_floor(occupant):
+    """The reference car's suspension seat (one soft mount, a linkage holding it parallel to the floor):
+    the frame on mounts 0.1 x k5 with radii at their lower bound (its rotation follows the floor's)."""
+    m, kx, zeta = 20.0, 0.1, 0.1
+    hidden = [car.Hidden("seat", "suspension_seat", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
+    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
+    ctx = C.Context(occupant)
+    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1.0, 0.01, 0.01, 0.0)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
     assert worst(occupant, [], hidden) > 0.1
