@@ -4,7 +4,11 @@ A *cell* is (path, band) pooled over modes and amplitudes.  Its statistic is
 ``chi2 = sum (r_i / sigma_i)^2`` over its n points; the cell is *flagged*
 when ``chi2.sf(chi2, n) < ALPHA / n_cells`` (Bonferroni over cells).  The
 global null is rejected when the overall chi2 over N points has
-``p < ALPHA`` or any cell is flagged.
+``p < ALPHA`` or any cell is flagged.  When sigma was estimated from the
+data themselves (smoothness, repeats: ``dof`` per path, :class:`.gap.Noise`)
+the tests use ``F(n, dof)`` on ``chi2 / n`` instead (the overall test with
+``dof_eff = 1 / sum_p (n_p / N)^2 / dof_p``, the paths' estimates being
+independent).
 
 Fingerprints of the flagged residual:
 
@@ -27,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 from scipy.stats import chi2
+from scipy.stats import f as f_dist
 
 ALPHA = 0.001
 PEAK_SIGMAS = 4.0
@@ -36,7 +41,15 @@ def is_seat_path(path: str) -> bool:
     return str(path).startswith("seat")
 
 
-def cells(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray) -> pd.DataFrame:
+def p_value(chi2_sum: float, n: int, dof: float | None = None) -> float:
+    """P(statistic >= chi2_sum) for n standardised residuals: chi2_n, or F(n, dof) on chi2_sum / n when the
+    sigma they are standardised with has ``dof`` degrees of freedom."""
+    if dof is None or not np.isfinite(dof):
+        return float(chi2.sf(chi2_sum, n))
+    return float(f_dist.sf(chi2_sum / n, n, dof))
+
+
+def cells(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray, dof: dict | None = None) -> pd.DataFrame:
     z2 = (r / sigma) ** 2
     rows = []
     for (path, band), idx in d.groupby(["path", "band"]).groups.items():
@@ -44,17 +57,29 @@ def cells(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray) -> pd.DataFrame:
         c = float(z2[idx].sum())
         rows.append({"path": path, "band": band, "n": int(idx.size), "chi2": c,
                      "gap": float(np.sqrt(np.mean(r[idx] ** 2))), "noise": float(np.sqrt(np.mean(sigma[idx] ** 2))),
-                     "p": float(chi2.sf(c, idx.size)), "mean_residual": float(np.mean(r[idx]))})
+                     "p": p_value(c, idx.size, None if dof is None else dof.get(str(path))),
+                     "mean_residual": float(np.mean(r[idx]))})
     out = pd.DataFrame(rows)
     out["flagged"] = out["p"] < ALPHA / max(len(out), 1)
     return out
 
 
-def null_check(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray) -> dict:
-    """Is the residual consistent with noise?  {'consistent', 'p_global', 'flagged': [(path, band)]}."""
-    c = cells(d, r, sigma)
+def effective_dof(d: pd.DataFrame, dof: dict | None) -> float | None:
+    """Degrees of freedom of the overall test's noise: ``1 / sum_p (n_p / N)^2 / dof_p`` (module doc)."""
+    if dof is None:
+        return None
+    n = d.groupby("path").size()
+    w = (n / n.sum()) ** 2
+    return float(1.0 / sum(w[p] / dof[str(p)] for p in n.index))
+
+
+def null_check(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray, dof: dict | None = None) -> dict:
+    """Is the residual consistent with noise?  {'consistent', 'p_global', 'flagged': [(path, band)]}.
+
+    ``dof``: per path, the degrees of freedom of an estimated sigma (None: sigma known)."""
+    c = cells(d, r, sigma, dof)
     tot = float(((r / sigma) ** 2).sum())
-    p = float(chi2.sf(tot, r.size))
+    p = p_value(tot, r.size, effective_dof(d, dof))
     flagged = c[c["flagged"]]
     return {"consistent": bool(p >= ALPHA and flagged.empty), "p_global": p, "chi2": tot, "n": int(r.size),
             "flagged": [(row.path, row.band) for row in flagged.itertuples()], "cells": c}
@@ -91,9 +116,10 @@ def _local_max(y: np.ndarray) -> np.ndarray:
     return m
 
 
-def fingerprint(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray, H_model: np.ndarray) -> dict:
+def fingerprint(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray, H_model: np.ndarray,
+                dof: dict | None = None) -> dict:
     """Where the residual exceeds noise, and what it looks like (see module doc)."""
-    nc = null_check(d, r, sigma)
+    nc = null_check(d, r, sigma, dof)
     flagged = set(nc["flagged"])
     kinds: set[str] = set()
     features = []

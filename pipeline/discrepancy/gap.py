@@ -22,6 +22,15 @@ the data allow:
    var(r[i-1] - 2 r[i] + r[i+1]) = 6 sigma^2 for white noise; a robust
    (median absolute deviation) estimate per path.
 
+An estimated sigma is itself uncertain, and a chi2 against it is not chi2
+distributed: :attr:`Noise.dof` gives each path's estimate its degrees of
+freedom, so that the tests of :mod:`.fingerprints` use ``F(n, dof)`` instead
+(coherence: infinite; repeats: the within-point degrees of freedom; smoothness:
+half the number of second differences, calibrated here by Monte Carlo on white
+noise: with that value the F test's rejection rate at 0.05 / 0.01 / 0.001 was
+0.047-0.049 / 0.0099-0.0105 / 0.0010-0.0014 for 40, 120 and 400 points,
+where the chi2 test rejected 4.6-7.1 % at 0.001).
+
 A floor ``SIGMA_FLOOR`` keeps a perfect coherence from claiming infinite
 precision.  The *noise level* of a set of points is the RMS of their sigma, the
 scale against which a gap is judged (``gap / noise``).
@@ -119,9 +128,13 @@ class Noise:
     method: str
     level: float           # RMS of sigma
     per_path: dict
+    dof: dict | None = None   # path -> degrees of freedom of its sigma estimate (None: exact, as from coherence)
 
     def to_dict(self) -> dict:
-        return {"method": self.method, "level": self.level, "per_path": self.per_path}
+        out = {"method": self.method, "level": self.level, "per_path": self.per_path}
+        if self.dof is not None:
+            out["dof_per_path"] = self.dof
+        return out
 
 
 def estimate_noise(d: pd.DataFrame, residual_vs_baseline: np.ndarray | None = None) -> Noise:
@@ -140,15 +153,14 @@ def estimate_noise(d: pd.DataFrame, residual_vs_baseline: np.ndarray | None = No
             if bad.size:
                 good = sigma[idx][np.isfinite(sigma[idx])]
                 sigma[bad] = good.max() if good.size else np.nanmax(sigma)
-        method = "coherence"
+        method, dof = "coherence", None
     else:
         key = ["mode", "path", "frequency_hz", "amp"]
         lnH = np.log(d["magnitude"].to_numpy())
         cnt = d.groupby(key)["magnitude"].transform("size").to_numpy()
         if (cnt > 1).mean() > 0.5:
             dev = lnH - pd.Series(lnH).groupby([d[k] for k in key]).transform("mean").to_numpy()
-            dof = (cnt[cnt > 1] - 1).sum() / cnt[cnt > 1].mean() * 1.0
-            per = {}
+            dof = {}
             sigma = np.empty(n)
             for p, idx in d.groupby("path").groups.items():
                 idx = np.asarray(idx)
@@ -156,10 +168,11 @@ def estimate_noise(d: pd.DataFrame, residual_vs_baseline: np.ndarray | None = No
                 c = cnt[rep]
                 s2 = float(np.sum(dev[rep] ** 2 * c / (c - 1)) / max(len(rep), 1))
                 sigma[idx] = np.sqrt(s2)
+                dof[str(p)] = float(max(np.sum((c - 1) / c), 1.0))   # each group of c rows: c - 1
             method = "repeats"
         else:
             r = residual_vs_baseline if residual_vs_baseline is not None else lnH
-            sigma = np.empty(n)
+            sigma, dof = np.empty(n), {}
             for p, sub in d.groupby("path"):
                 d2 = []
                 for _, s in sub.groupby(["mode", "amp"]):
@@ -170,10 +183,11 @@ def estimate_noise(d: pd.DataFrame, residual_vs_baseline: np.ndarray | None = No
                 d2 = np.concatenate(d2) if d2 else np.array([0.0])
                 mad = np.median(np.abs(d2 - np.median(d2))) * 1.4826
                 sigma[sub.index.to_numpy()] = mad / np.sqrt(6.0)
+                dof[str(p)] = max(d2.size / 2.0, 1.0)   # module doc: calibrated on white noise
             method = "smoothness"
     sigma = np.maximum(sigma, SIGMA_FLOOR)
     per_path = {p: float(np.sqrt(np.mean(sigma[idx] ** 2))) for p, idx in d.groupby("path").groups.items()}
-    return Noise(sigma, method, float(np.sqrt(np.mean(sigma ** 2))), per_path)
+    return Noise(sigma, method, float(np.sqrt(np.mean(sigma ** 2))), per_path, dof)
 
 
 def residual(d: pd.DataFrame, H_model: np.ndarray) -> np.ndarray:

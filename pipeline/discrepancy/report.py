@@ -146,8 +146,8 @@ def write(result: dict, out_dir, *, with_figures: bool = True, stage: str = "dis
     atomic_write_bytes(out / "residuals.csv", t.to_csv(index=False).encode())
     write_table(t, out / "residuals.parquet", prov)
     prob = result["_problem"]
-    cb = fpmod.cells(prob.d, t["residual_baseline"].to_numpy(), prob.sigma).assign(model="baseline")
-    cf = fpmod.cells(prob.d, t["residual_final"].to_numpy(), prob.sigma).assign(model="final")
+    cb = fpmod.cells(prob.d, t["residual_baseline"].to_numpy(), prob.sigma, prob.noise.dof).assign(model="baseline")
+    cf = fpmod.cells(prob.d, t["residual_final"].to_numpy(), prob.sigma, prob.noise.dof).assign(model="final")
     atomic_write_bytes(out / "cells.csv", pd.concat([cb, cf]).to_csv(index=False).encode())
     doc = to_json(result)
     files = ["effects.json", "residuals.csv", "residuals.parquet", "cells.csv"]

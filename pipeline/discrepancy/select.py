@@ -24,7 +24,12 @@ the same footing.
    more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
    on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
    strength on its boundary and nuisance parameters undefined when it is absent), and the held-out
-   part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies).
+   part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies).  The
+   replicates stop early once the decision cannot be in doubt: as soon as one replicate's improvement
+   reaches the effect's own (it fails), or after ``BOOTSTRAP_FIRST`` replicates when its removal costs
+   more than ``BOOTSTRAP_DECISIVE`` times both the analytic threshold and every replicate so far (a
+   noise-only improvement that large would be a chi2_k tail beyond 1e-20); ``effects.json`` records
+   how many ran and why they stopped.
 4. **How sure**: per parameter whether it is identified (its interval against its plausible range);
    per effect the alternatives within ``AMBIGUITY_DBIC`` (indistinguishable on the data) with the
    measurement that would separate them (:func:`separating_measurement`); a step after which the gap
@@ -64,6 +69,11 @@ MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by
 PARTIAL_RATIO = 2.0   # an explanation after which the gap stays above this many times the noise is partial
 AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
 CONSTRAINED_SE_Z = 0.25  # ... and the data push it there when its standard error (same coordinates) is below this
+BOOTSTRAP_FIRST = 3       # replicates always run before the bootstrap may stop as decided ...
+BOOTSTRAP_DECISIVE = 20.0  # ... when the effect's removal costs this many times the largest threshold so far
+FIT_TOL = 1e-6            # least squares' relative ftol (xtol stays 1e-8): chi2 to 1e-6 (0.01 at chi2 1e4), far
+#                           below the criterion's margins (BIC differences of 6, thresholds of 10 and more)
+HELDOUT_NFEV = 20         # the held-out refits start at the full fit's values, a few steps from their optimum
 
 
 # --------------------------------------------------------------------------- parameter coordinates
@@ -190,7 +200,7 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
     for z0 in z0s:
         try:
             res = least_squares(fun, z0, bounds=(0.0, 1.0), method="trf", diff_step=1e-4, max_nfev=max_nfev,
-                                x_scale=1.0)
+                                x_scale=1.0, ftol=FIT_TOL)
         except (np.linalg.LinAlgError, ValueError):
             continue
         nfev += res.nfev
@@ -251,7 +261,7 @@ def _explained(prob: Problem, flagged_cells: pd.DataFrame, f: Fit) -> dict:
     """Fraction of the excess chi2 (chi2 - n) of each flagged (path, band) cell the fit removes."""
     if flagged_cells.empty:
         return {"best": 0.0, "cells": {}}
-    after = fpmod.cells(prob.d, prob.r(f.effects), prob.sigma).set_index(["path", "band"])
+    after = fpmod.cells(prob.d, prob.r(f.effects), prob.sigma, prob.noise.dof).set_index(["path", "band"])
     out = {}
     for row in flagged_cells.itertuples():
         ex = row.chi2 - row.n
@@ -276,8 +286,8 @@ def _heldout(prob: Problem, accepted, cand: Effect, full: Fit) -> dict:
     total_before, total_after, folds = 0.0, 0.0, []
     for label, held in _heldout_folds(prob.d):
         train = np.where(~held)[0]
-        f0 = fit(prob, accepted, None, rows=train, max_nfev=40)
-        f = fit(prob, accepted, cand, rows=train, starts=[full.values(cand.name)], max_nfev=40)
+        f0 = fit(prob, accepted, None, rows=train, max_nfev=HELDOUT_NFEV)
+        f = fit(prob, accepted, cand, rows=train, starts=[full.values(cand.name)], max_nfev=HELDOUT_NFEV)
         r0, r = prob.r(f0.effects) / prob.sigma, prob.r(f.effects) / prob.sigma
         b, a = float(r0[held] @ r0[held]), float(r[held] @ r[held])
         folds.append({"held_out": label, "chi2_before": b, "chi2_after": a, "n": int(held.sum())})
@@ -287,10 +297,20 @@ def _heldout(prob: Problem, accepted, cand: Effect, full: Fit) -> dict:
             "folds": folds}
 
 
-def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, fitted=None) -> dict:
+def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, fitted=None,
+               d_chi2: float | None = None, analytic: float = 0.0) -> dict:
+    """Improvements the candidate makes on parametric replicates of the model without it plus noise.
+
+    With ``d_chi2`` (the effect's own improvement) the replicates stop once the decision is made
+    (module doc, point 3): ``stopped`` says why ('all'; 'reached': a replicate reached ``d_chi2``;
+    'decisive': ``d_chi2`` above ``BOOTSTRAP_DECISIVE`` x max(analytic, replicates so far); none run
+    when ``d_chi2`` is not above ``analytic``)."""
+    if d_chi2 is not None and d_chi2 <= analytic:   # fails the analytic threshold: no replicate can save it
+        return {"n": 0, "of": settings.n_bootstrap, "stopped": "below the analytic threshold", "max": 0.0,
+                "q95": 0.0, "improvements": []}
     H0 = prob.H(accepted)
     ln0 = np.log(np.abs(H0))
-    imp = []
+    imp, stopped = [], "all"
     # In each replicate only the candidate is fitted, the model so far (the other effects
     # effects) held at its values: the improvement a candidate with parameters on their boundary can
     # make out of noise alone.  (Refitting everything in every replicate as well costs 10-20x the time
@@ -302,8 +322,16 @@ def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, f
         after = fit(prob, [], cand, lnm=lnm, max_nfev=settings.max_nfev, _fixed=list(accepted),
                     starts=[fitted] if fitted is not None else None)
         imp.append(max(c_before - after.chi2, 0.0))
+        if d_chi2 is not None and imp[-1] >= d_chi2:
+            stopped = "reached"
+            break
+        if d_chi2 is not None and len(imp) >= BOOTSTRAP_FIRST and \
+                d_chi2 > BOOTSTRAP_DECISIVE * max(analytic, max(imp)) and len(imp) < settings.n_bootstrap:
+            stopped = "decisive"
+            break
     imp = np.array(imp)
-    return {"n": int(imp.size), "max": float(imp.max()) if imp.size else 0.0,
+    return {"n": int(imp.size), "of": settings.n_bootstrap, "stopped": stopped,
+            "max": float(imp.max()) if imp.size else 0.0,
             "q95": float(np.quantile(imp, 0.95)) if imp.size else 0.0, "improvements": imp.round(3).tolist()}
 
 
@@ -441,7 +469,7 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
     its values), the best ``joint_top`` by BIC refitted jointly, and those passing the cheap checks."""
     lnN = math.log(prob.N)
     r = prob.r(node.effects)
-    fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects))
+    fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects), prob.noise.dof)
     node.evidence.setdefault("fingerprint_after", {k: v for k, v in fp.items() if k != "cells"})
     if fp["consistent_with_noise"]:
         return []
@@ -570,8 +598,8 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
             d_chi2 = without.chi2 - best.chi2
             analytic = float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), e.k))
             ho = _heldout(prob, without.effects, e, best.fit)
-            bs = (_bootstrap(prob, without.effects, e, settings, rng, fitted=tuple(v)) if settings.n_bootstrap > 0
-                  else {"max": 0.0})
+            bs = (_bootstrap(prob, without.effects, e, settings, rng, fitted=tuple(v), d_chi2=d_chi2,
+                             analytic=analytic) if settings.n_bootstrap > 0 else {"max": 0.0})
             thr = max(analytic, bs["max"])
             ev = {"d_chi2_removed": d_chi2, "analytic_threshold": analytic, "bootstrap": bs,
                   "significance_threshold": thr, "held_out": ho}
@@ -601,7 +629,7 @@ def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) 
     lnN = math.log(prob.N)
     others = [x for x in best.effects if x[0] is not e]
     k_others = sum(x[0].k for x in others)
-    fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others))
+    fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others), prob.noise.dof)
     screened = []
     for a in lib:
         if a.name in best.names or not fpmod.compatible(a, fp)[0]:
@@ -666,7 +694,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     # (at their final values)
     order = sorted(accepted, key=lambda x: -confirm[x[0].name]["d_chi2_removed"])
     r_fin = prob.r(accepted)
-    final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted))
+    final_fp = fpmod.fingerprint(prob.d, r_fin, prob.sigma, prob.H(accepted), prob.noise.dof)
     final_gap = gap_summary(prob.d, r_fin, prob.sigma)
     # the explanation is partial when the gap stays above PARTIAL_RATIO x noise with all its effects in;
     # its last step (the smallest contribution) then says so, with where the gap remains

@@ -299,3 +299,44 @@ def test_measured_pad_pattern_drives_the_model(ctx):
                       "ballast:51")
     sel = (d["path"] == "floor/pad_pitch").to_numpy()
     assert np.abs(np.log(np.abs(prob.H_base[sel] / nominal.H_base[sel]))).max() > 0.01
+
+
+def test_bootstrap_stops_only_when_the_decision_is_made(ctx, skeleton):
+    """The replicates stop early for a decisive effect and for a hopeless one, and the decision is the one
+    all replicates would give."""
+    from pipeline.discrepancy.select import BOOTSTRAP_DECISIVE, BOOTSTRAP_FIRST, _bootstrap
+
+    tyre = C.get_effect("tyre_damping", ctx)
+    tab = S.synthesise(ctx, [], skeleton, sigma=0.03, seed=4)
+    prob = Problem(tab, "ballast:51")
+    settings = Settings(n_bootstrap=12)
+    full = _bootstrap(prob, [], tyre, settings, np.random.default_rng(0))
+    assert full["n"] == 12 and full["stopped"] == "all"
+    big = 10 * BOOTSTRAP_DECISIVE * max(full["max"], 30.0)
+    fast = _bootstrap(prob, [], tyre, settings, np.random.default_rng(0), d_chi2=big, analytic=30.0)
+    assert fast["stopped"] == "decisive" and fast["n"] == BOOTSTRAP_FIRST
+    assert big > max(30.0, full["max"])                       # the full bootstrap agrees: it passes
+    low = _bootstrap(prob, [], tyre, settings, np.random.default_rng(0), d_chi2=5.0, analytic=10.0)
+    assert low["n"] == 0                                      # fails the analytic threshold already
+    tiny = full["improvements"][0] / 2
+    reached = _bootstrap(prob, [], tyre, settings, np.random.default_rng(0), d_chi2=tiny, analytic=0.0)
+    assert reached["stopped"] == "reached" and reached["n"] == 1 and tiny <= full["max"]   # fails, as in full
+
+
+def test_noise_from_smoothness_is_tested_with_its_own_uncertainty():
+    """White noise on one path, sigma estimated from its smoothness: the global test at 5 % rejects about
+    5 % of the tables with the estimate's degrees of freedom (F), where a chi2 that takes the estimate as
+    exact rejects far more (measured here: about 0.05 against 0.2 at n = 40)."""
+    rng = np.random.default_rng(7)
+    f = np.arange(0.5, 20.01, 0.5)
+    d = normalise(pd.DataFrame({"mode": "heave", "path": "floor/pad", "frequency_hz": f, "magnitude": 1.0}))
+    with_f, as_exact = [], []
+    for _ in range(1000):
+        r = 0.03 * rng.standard_normal(f.size)
+        n = estimate_noise(d, r)
+        assert n.method == "smoothness" and n.dof == {"floor/pad": (f.size - 2) / 2}
+        tot = float(np.sum((r / n.sigma) ** 2))
+        with_f.append(FP.p_value(tot, f.size, FP.effective_dof(d, n.dof)) < 0.05)
+        as_exact.append(FP.p_value(tot, f.size) < 0.05)
+    assert 0.03 < np.mean(with_f) < 0.075
+    assert np.mean(as_exact) > 2 * np.mean(with_f)

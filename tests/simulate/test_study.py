@@ -276,12 +276,11 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
     truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
     pt = {p["name"]: p["value"] for s in doc["steps"] if s["effect"] == "powertrain_mode" for p in s["parameters"]}
-    # the candidate's vertical mount frequency against the truth's two mounts together (its own form:
-    # the truth's powertrain also pitches on them)
+    # the candidate's bounce frequency (body held still) against the truth's two mounts together
     f_truth = ((truth["front_mount_stiffness"] + truth["rear_mount_stiffness"]) / truth["mass"]) ** 0.5 / (2 * math.pi)
     assert abs(pt["f_pt"] - f_truth) < 0.1 * f_truth
-    # within four effects the gap about halves (0.47 -> 0.22 with six allowed: 0.074); the truth car's forms are
-    # not the candidates', so it does not reach the noise (see the README's discrepancy section)
-    assert doc["final_gap"]["gap"] < 0.6 * doc["baseline_gap"]["gap"]
+    # within the four effects allowed here the gap falls to about a quarter (0.47 -> 0.12 measured); the
+    # default study, with six, comes to 1.9 x noise (see the README's discrepancy section)
+    assert doc["final_gap"]["gap"] < 0.4 * doc["baseline_gap"]["gap"]
     html = (small_study["root"] / "reports" / "index.html").read_text()
     assert 'id="discrepancy"' in html and "powertrain_mode" in html
