@@ -4,13 +4,13 @@ The reference car is written without the candidate library: its own matrices, se
 variants per effect class, Coulomb friction integrated in the time domain.  The confusion matrix by
 class and by variant is printed.
 
-Ten draws here (fixed seed, so the outcome is reproducible): forty take about 14 minutes on this
+Ten draws here (fixed seed, so the outcome is reproducible): forty take about 20 minutes on this
 2-core machine, beyond what CI can spend; ``bench/bench_discrepancy.py`` (``make bench``) runs 150.
 What must hold now: no draw fails, and no null is given a name (the workflow must not invent an
 effect where none is).  The targets of issue 10 (the exact set named in 90 % of effect cases, the
 truth named or among the stated alternatives in 97 %, ``none`` on 95 % of nulls, no artefact named)
-are not reached yet (on 40 draws: 53 %, 53 %, 86 %, 2 of 3): that test is a strict xfail, so that it
-fails the day they are reached and the mark has to go.
+are not all reached yet (on 40 draws: 80 %, 80 %, 100 %, 2 of 3): that test is a strict xfail, so
+that it fails the day they are reached and the mark has to go.
 """
 
 from __future__ import annotations
