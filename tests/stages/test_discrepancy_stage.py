@@ -20,7 +20,7 @@ from ..discrepancy import synthetic as S
 def measured(tmp_path_factory):
     ctx = C.Context("ballast:51")
     sk = S.design(np.round(np.arange(1.0, 20.01, 1.0), 3), (80.0,))
-    tab = S.synthesise(ctx, [(C.get_effect("tyre_damping", ctx), (700.0,))], sk, sigma=0.03, seed=3)
+    tab = S.synthesise(ctx, [(C.get_effect("tyre_damping", ctx), (700.0, 700.0))], sk, sigma=0.03, seed=3)
     path = tmp_path_factory.mktemp("m") / "transmissibility.parquet"
     tab.assign(kind="characterisation").to_parquet(path)
     return path
