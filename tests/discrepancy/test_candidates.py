@@ -48,6 +48,14 @@ def worst(occupant, steps, hidden):
     return out
 
 
+def seat_values(occupant, m, stiffness_x_k5, zeta, above, rho_pitch, rho_roll):
+    """The seat candidate's values for the reference car's seat mount (total k = stiffness_x_k5 * k5, c from
+    the damping ratio on the seat mass plus the occupant's, :func:`refcar.car.mount_elements`)."""
+    k, c = car.mount_elements(m, car.occupant_mass(occupant), stiffness_x_k5, zeta)
+    ctx = C.Context(occupant)
+    return (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), above, rho_pitch, rho_roll, 0.0)
+
+
 @pytest.mark.parametrize("occupant", ["ballast:51", "human"])
 def test_pitching_powertrain_is_the_reference_cars_pitching_mounts(occupant):
     m, f, zeta, x, rho = 150.0, 11.0, 0.1, 1.1, 0.3
@@ -72,10 +80,8 @@ def test_seat_frame_is_the_reference_cars_frame_under_cushion(occupant):
     m, kx, zeta, rp, rr = 14.0, 3.0, 0.2, 0.35, 0.5
     hidden = [car.Hidden("seat", "frame_under_cushion", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta,
                                                          "gyration_pitch_m": rp, "gyration_roll_m": rr})]
-    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
-    ctx = C.Context(occupant)
     assert C.SEAT_MOUNT_HALF_X == C.SEAT_MOUNT_HALF_Y == car.FRAME_MOUNT_OFFSET
-    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1.0, rp, rr, 0.0)
+    vals = seat_values(occupant, m, kx, zeta, 1.0, rp, rr)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 1e-6
     assert worst(occupant, [], hidden) > 0.1
 
@@ -105,9 +111,7 @@ def test_seat_mass_that_carries_the_occupant_is_the_frame_under_a_rigid_cushion(
     radii at theirs (the mass turns with the floor)."""
     m, kx, zeta = 12.0, 0.5, 0.15
     hidden = [car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
-    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
-    ctx = C.Context(occupant)
-    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1000.0, 0.01, 0.01, 0.0)
+    vals = seat_values(occupant, m, kx, zeta, 1000.0, 0.01, 0.01)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
     assert worst(occupant, [], hidden) > 0.1
 
@@ -118,8 +122,6 @@ def test_suspension_seat_is_a_frame_on_soft_mounts_that_turns_with_the_floor(occ
     the frame on mounts 0.1 x k5 with radii at their lower bound (its rotation follows the floor's)."""
     m, kx, zeta = 20.0, 0.1, 0.1
     hidden = [car.Hidden("seat", "suspension_seat", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
-    k, c = car.mount_elements(m, car.occupant_mass(occupant), kx, zeta)
-    ctx = C.Context(occupant)
-    vals = (m, ctx.k5 / k, c / (ctx.c5 * k / ctx.k5), 1.0, 0.01, 0.01, 0.0)
+    vals = seat_values(occupant, m, kx, zeta, 1.0, 0.01, 0.01)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
     assert worst(occupant, [], hidden) > 0.1
