@@ -13,12 +13,13 @@
 
 from .assembly import (Angle, Assembled, Body, Connection, Junction, ModelSpec, Point, assemble,
                        pad_kinematics)
-from .friction import JenkinsElement, describing_stiffness, describing_stiffness_slope, jenkins_time_response
+from .friction import (JenkinsElement, describing_stiffness, describing_stiffness_slope, jenkins_sine_response,
+                       jenkins_time_response)
 from .models import MODELS, build_model, solve_roll_inertia
 from .response import (damped_modes, frf, natural_modes, parse_frequency_range, time_response,
                        transmissibility)
 
 __all__ = ["Angle", "Assembled", "Body", "Connection", "Junction", "ModelSpec", "Point", "assemble",
            "pad_kinematics", "JenkinsElement", "describing_stiffness", "describing_stiffness_slope",
-           "jenkins_time_response", "MODELS", "build_model", "solve_roll_inertia", "damped_modes", "frf",
+           "jenkins_sine_response", "jenkins_time_response", "MODELS", "build_model", "solve_roll_inertia", "damped_modes", "frf",
            "natural_modes", "parse_frequency_range", "time_response", "transmissibility"]

@@ -262,6 +262,40 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
     return _unbatch(res) if single else res
 
 
+def jenkins_sine_response(asm: Assembled, elements: Sequence[JenkinsElement], patterns, f_hz, outputs: Sequence[str],
+                          fs: float = 1000.0, ramp_s: float = 1.0, settle_s: float = 3.0,
+                          window_s: float = 2.0) -> dict:
+    """First harmonics of ``outputs`` (displacement, m) under steady sine inputs, with Jenkins friction.
+
+    Run ``b`` drives the pads with ``Re(patterns[b] exp(i 2 pi f_hz[b] t))`` (``patterns`` (B, m)
+    complex, m; ``f_hz`` (B,) Hz) faded in over ``ramp_s`` (raised cosine), all runs in one batch
+    of :func:`jenkins_time_response` at the step ``1 / fs``.  After the ramp and ``settle_s`` the
+    fundamental of each output is taken by least squares over the last ``max(window_s, 2 periods)``
+    against an offset and harmonics 1, 3, 5, 7 (a friction loop is odd: its even harmonics
+    vanish), which needs no whole number of samples per period.  Returns name -> (B,) complex
+    amplitudes ``Y`` with ``y(t) ~ Re(Y exp(i w t))``: what a rig's H1 reads at the drive frequency.
+    """
+    P = np.asarray(patterns, dtype=complex)
+    f = np.asarray(f_hz, dtype=float)
+    if P.ndim != 2 or P.shape != (f.size, len(asm.inputs)):
+        raise ValueError(f"patterns must be (B, {len(asm.inputs)}) with one frequency each, got {P.shape}, {f.shape}")
+    windows = np.maximum(window_s, 2.0 / f)
+    n = int(round((ramp_s + settle_s + windows.max()) * fs)) + 1
+    t = np.arange(n) / fs
+    env = np.where(t < ramp_s, 0.5 * (1 - np.cos(np.pi * t / ramp_s)), 1.0)
+    U = np.real(P[:, None, :] * np.exp(2j * np.pi * f[:, None, None] * t[None, :, None])) * env[None, :, None]
+    res = jenkins_time_response(asm, U, fs, elements, outputs, kind="displacement")
+    out = {o: np.empty(f.size, dtype=complex) for o in outputs}
+    for b in range(f.size):
+        m = t >= t[-1] - windows[b]
+        w = 2 * np.pi * f[b] * t[m]
+        A = np.column_stack([np.ones(w.size)] + [g(h * w) for h in (1, 3, 5, 7) for g in (np.cos, np.sin)])
+        coef = np.linalg.lstsq(A, np.stack([res.outputs[o][b, m] for o in outputs], axis=1), rcond=None)[0]
+        for i, o in enumerate(outputs):
+            out[o][b] = coef[1, i] - 1j * coef[2, i]   # c cos + s sin = Re((c - i s) exp(i w t))
+    return out
+
+
 def _unbatch(res: FrictionResponse) -> FrictionResponse:
     return FrictionResponse({o: v[0] for o, v in res.outputs.items()}, res.forces[0], res.extensions[0],
                             res.iterations)

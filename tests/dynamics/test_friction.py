@@ -5,7 +5,9 @@
 - a rate-independent element: the steady loop is the elastic-perfectly-plastic parallelogram with
   the area 4 F (a - F/k), and the force never exceeds F;
 - the describing stiffness against the first harmonic of that loop computed here by hand;
-- the step: halving it leaves the friction's third harmonic where it was.
+- the step: halving it leaves the friction's third harmonic where it was;
+- steady sine runs' fundamentals: without friction the frequency response solved by hand, with it the
+  whole-period Fourier coefficient of the same run.
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import pytest
 
 from pipeline.dynamics import Body, Connection, ModelSpec, Point, assemble, time_response
 from pipeline.dynamics.friction import (JenkinsElement, describing_stiffness, describing_stiffness_slope, element_gradients,
-                                        jenkins_time_response)
+                                        jenkins_sine_response, jenkins_time_response)
 
 
 def quarter_car(tyre_damping: float = 0.0):
@@ -173,3 +175,45 @@ def test_batch_equals_runs_one_by_one_and_bad_input_is_refused():
         JenkinsElement("x", Point("body"), Point("wheel"), 10.0, 0.0)
     with pytest.raises(ValueError, match="on bodies"):
         element_gradients(asm, [JenkinsElement("x", Point("body"), Point.input("pad"), 10.0, 1e5)])
+
+
+def quarter_car_frf(f_hz: float, tyre_damping: float = 0.0) -> dict:
+    """The quarter car's displacement transmissibility (body, wheel over pad), solved here by hand."""
+    w = 2 * math.pi * f_hz
+    mb, mw, kt, ct, ks, cs = 300.0, 35.0, 200000.0, tyre_damping, 25000.0, 1200.0
+    zs, zt = ks + 1j * w * cs, kt + 1j * w * ct
+    A = np.array([[-w * w * mb + zs, -zs], [-zs, -w * w * mw + zs + zt]])
+    xb, xw = np.linalg.solve(A, np.array([0.0, zt]))
+    return {"body": xb, "wheel": xw}
+
+
+def test_sine_response_without_friction_is_the_frequency_response():
+    asm = quarter_car(tyre_damping=300.0)
+    f = np.array([0.7, 1.3, 4.0, 11.0, 19.0])
+    amp = 0.002 * np.exp(1j * np.linspace(0, 2, f.size))     # any complex amplitude per run
+    Y = jenkins_sine_response(asm, [strut(0.0)], amp[:, None], f, ["body", "wheel"], fs=1000.0)
+    for i, fi in enumerate(f):
+        H = quarter_car_frf(fi, tyre_damping=300.0)
+        for o in ("body", "wheel"):
+            # to the transient the 3 s of settling leave (the body mode, zeta 0.22 at 1.3 Hz: 3e-4)
+            assert abs(Y[o][i] / amp[i] / H[o] - 1) < 1e-3, (fi, o)
+
+
+def test_sine_response_is_the_runs_first_harmonic_with_friction():
+    """With friction sticking and slipping, the least-squares fundamental equals the whole-period
+    Fourier coefficient of the same run, for each run of a batch."""
+    asm = quarter_car()
+    f = np.array([1.0, 2.5, 8.0])
+    a = 0.004
+    Y = jenkins_sine_response(asm, [strut(150.0)], np.full((f.size, 1), a + 0j), f, ["body"], fs=1000.0,
+                              ramp_s=1.0, settle_s=3.0, window_s=2.0)
+    lin = jenkins_sine_response(asm, [strut(0.0)], np.full((f.size, 1), a + 0j), f, ["body"], fs=1000.0)
+    for i, fi in enumerate(f):
+        n = int(round((1.0 + 3.0 + max(2.0, 2 / f.min())) * 1000.0)) + 1
+        t = np.arange(n) / 1000.0
+        env = np.where(t < 1.0, 0.5 * (1 - np.cos(np.pi * t)), 1.0)
+        u = (a * env * np.cos(2 * np.pi * fi * t))[:, None]
+        res = jenkins_time_response(asm, u, 1000.0, [strut(150.0)], ["body"], kind="displacement")
+        ref = harmonic(res.outputs["body"], t, fi, 1, periods=int(2 * fi))
+        assert abs(Y["body"][i] / ref - 1) < 1e-3, (fi, Y["body"][i], ref)
+        assert abs(Y["body"][i] / lin["body"][i] - 1) > 0.02   # and the friction changed it
