@@ -52,17 +52,25 @@ Candidates (``candidate_library``):
   (hub) resonance of each axle.
 - ``suspension_friction``: Coulomb friction ``F_front``, ``F_rear`` (N, 0..400,
   absent 0) in each strut, in series with the stiffness ``k_mount`` (N/m,
-  2e4..2e7, log) of what holds the sliding parts (top-mount rubber, the
+  2e4..3e8, log) of what holds the sliding parts (top-mount rubber, the
   seal's and guide's own compliance): a Jenkins element beside the strut's
   spring and damper, so a sticking strut is held by that stiffness, not made
-  rigid (at 2e7, the upper bound, sticking is as good as rigid: pure
-  Coulomb).  In the frequency domain it is linearised per frequency and input
-  amplitude by its describing function (Caughey's bilinear hysteresis,
+  rigid (at 3e8, the upper bound, sticking is as good as rigid: pure
+  Coulomb.  Against the reference car's rigid struts, a mount of 2e7 still
+  leaves its pitch transmissibility at 10-20 Hz 2.8 % off (rms), 1e8 1.3 %,
+  3e8 0.8 %, 1e9 0.6 %; 3e8 keeps the time domain's force iteration at
+  4 kHz contracting by 0.3).  In the frequency
+  domain it is linearised per frequency and input amplitude by its describing
+  function (Caughey's bilinear hysteresis,
   :func:`pipeline.dynamics.describing_stiffness`) at the element's extension
   amplitude, the strut's relative displacement amplitude, iterated to a fixed
   point (Newton's method in ln amplitude, at most ``FRICTION_ITERATIONS``
-  steps).  Amplitude dependent: the fingerprint of a change between input
-  amplitudes.
+  steps).  That assumes a sinusoidal extension, which a strut that sticks for
+  part of each cycle does not have (errors of 2-5 % on |H|): once friction is
+  fitted, the search corrects every model with friction by the time domain's
+  difference at its fit (:func:`.evaluate.friction_defect`, in
+  :mod:`.select`).  Amplitude dependent: the fingerprint of a change between
+  input amplitudes.
 - ``strut_top_mount``: a top mount ``k_b = c / tau`` (``tau_front``,
   ``tau_rear`` s, 0..0.03, absent 0) under the whole strut, spring and damper
   together (a MacPherson strut's top mount): the strut's impedance
@@ -342,10 +350,10 @@ def candidate_library(ctx: Context) -> list[Effect]:
                fingerprint={"scope": "body", "kinds": {"shifted_resonance", "level"}, "band": (8.0, 25.0)},
                description="viscous damping parallel to each tyre, front and rear (hub-mode height)",
                apply=_tyre_damping),
-        Effect("suspension_friction", ("F_front", "F_rear", "k_mount"), ((0.0, 400.0), (0.0, 400.0), (2e4, 2e7)),
+        Effect("suspension_friction", ("F_front", "F_rear", "k_mount"), ((0.0, 400.0), (0.0, 400.0), (2e4, 3e8)),
                (0.0, 0.0, FRICTION_MOUNT), ("N", "N", "N/m"), (0, 1), (False, False, True),
                starts=((100.0, 100.0, FRICTION_MOUNT), (200.0, 50.0, FRICTION_MOUNT), (100.0, 100.0, 5e6),
-                       (100.0, 100.0, 1e5)),
+                       (100.0, 100.0, 1e5), (150.0, 100.0, 5e7)),
                fingerprint={"scope": "body", "kinds": {"amplitude_dependence", "shifted_resonance", "level"},
                             "band": (0.0, 25.0), "needs_when_testable": "amplitude_dependence"},
                description="Coulomb friction in the struts through a mount stiffness (Jenkins element; "

@@ -15,12 +15,13 @@ solution held in a :class:`FrictionStarts` the caller owns).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
 
-from pipeline.dynamics import assemble, describing_stiffness, describing_stiffness_slope, pad_kinematics
+from pipeline.dynamics import (JenkinsElement, assemble, describing_stiffness, describing_stiffness_slope,
+                               jenkins_sine_response, pad_kinematics)
 from pipeline.dynamics.models import CORNER_PATTERNS
 from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.response import dynamic_stiffness, input_forces
@@ -258,6 +259,25 @@ def _linear_solves(rm: Realised, groups: Sequence[Group]) -> dict:
             for j, (g, U) in enumerate(zip(groups, pats))}
 
 
+def _fill_rows(out: np.ndarray, asm, grp: Group, ev) -> None:
+    """Each path of the group: output over reference, ``ev(name)`` giving a named response per frequency."""
+    for idx, pos, path in grp.rows:
+        o, r = resolve_path(path, grp.mode, asm.outputs)   # an effect may add outputs (seat_pitch)
+        out[idx] = (ev(o) / ev(r))[pos]
+
+
+def _evaluator(asm, grp: Group, u: np.ndarray, response):
+    """``ev(name)``: pad kinematics for ``pad_*`` names, else ``response(name)``, cached."""
+    kin = _group_kinematics(asm, grp, u)
+    cache = {}
+
+    def ev(name):
+        if name not in cache:
+            cache[name] = kin[name[4:]] if name.startswith("pad_") else response(name)
+        return cache[name]
+    return ev
+
+
 def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: FrictionStarts | None = None) -> np.ndarray:
     """Complex model transmissibility at each row of the measured table (row order)."""
     out = np.full(n_rows, np.nan + 0j)
@@ -265,18 +285,57 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: Friction
     lin = _linear_solves(rm, groups) if not rm.friction else None
     for grp in groups:
         X, s, u = lin[(grp.mode, grp.amp)] if lin is not None else solve_group(rm, grp, starts=starts)
-        kin = _group_kinematics(asm, grp, u)
-        cache = {}
-
-        def ev(name):
-            if name not in cache:
-                if name.startswith("pad_"):
-                    cache[name] = kin[name[4:]]
-                else:
-                    cache[name] = asm.outputs[name].evaluate(s, X, u)
-            return cache[name]
-
-        for idx, pos, path in grp.rows:
-            o, r = resolve_path(path, grp.mode, asm.outputs)   # an effect may add outputs (seat_pitch)
-            out[idx] = (ev(o) / ev(r))[pos]
+        _fill_rows(out, asm, grp, _evaluator(asm, grp, u, lambda name: asm.outputs[name].evaluate(s, X, u)))
     return out
+
+
+def time_domain_fs(k_mount: float) -> float:
+    """Integration rate (Hz) for Jenkins elements of stiffness ``k_mount`` (N/m): 1 kHz below about
+    2e7 N/m, then rising with sqrt(k) up to 4 kHz (the return mapping's stick/slip switch is first order in the step, and
+    its error grows with the stiffness that a sticking strut switches in; measured against the
+    reference car's rigid Coulomb struts: 1 kHz at 1e8 N/m doubles the error of 3 kHz; the force
+    iteration contracts by about ``k h^2 / (2 m)``, 0.3 at 3e8 N/m (the candidate's bound), 4 kHz and a
+    35 kg wheel)."""
+    return 1000.0 * float(np.clip(round(math.sqrt(k_mount / 1e7)), 1, 4))
+
+
+def predict_time_domain(rm: Realised, groups: Sequence[Group], n_rows: int, fs: float | None = None) -> np.ndarray:
+    """The transmissibility at each row as a rig would measure it on the model with friction: the first
+    harmonic of steady sine runs integrated in the time domain (:func:`pipeline.dynamics.jenkins_sine_response`,
+    every group's frequencies in one batch), where :func:`predict` uses the describing function.
+
+    Top mounts (``tau``, ``tau_strut``) are frequency-domain impedances with no time-domain form here:
+    a model with them is rejected (``ValueError``); see :func:`friction_defect`."""
+    if rm.tau or rm.tau_strut:
+        raise ValueError("the time-domain prediction takes no top mount (a frequency-domain impedance)")
+    asm = rm.asm
+    cons = {c.name: c for c in asm.spec.connections}
+    els = [JenkinsElement(f"friction_{c}", cons[f"suspension_{c}"].a, cons[f"suspension_{c}"].b,
+                          rm.friction.get(c, 0.0), rm.k_mount) for c in CORNERS if f"suspension_{c}" in cons]
+    pats = [group_pattern(asm, g) for g in groups]
+    P = np.concatenate([g.amplitude_m[:, None] * U for g, U in zip(groups, pats)])
+    f = np.concatenate([g.f for g in groups])
+    names = sorted({o for g in groups for _, _, path in g.rows for o in resolve_path(path, g.mode, asm.outputs)
+                    if not o.startswith("pad_")})
+    Y = jenkins_sine_response(asm, els, P, f, names, fs=time_domain_fs(rm.k_mount) if fs is None else fs)
+    out = np.full(n_rows, np.nan + 0j)
+    start = 0
+    for g, U in zip(groups, pats):
+        sl = slice(start, start + g.f.size)
+        _fill_rows(out, asm, g, _evaluator(asm, g, U, lambda name, sl=sl, g=g: Y[name][sl] / g.amplitude_m))
+        start += g.f.size
+    return out
+
+
+def friction_defect(rm: Realised, groups: Sequence[Group], n_rows: int, starts: FrictionStarts | None = None) -> np.ndarray:
+    """The describing function's error at this model: the time domain's transmissibility over the
+    describing function's (complex, per row; 1 without friction).
+
+    Multiplied onto :func:`predict` of models near this one it is a defect correction (the cheap model
+    corrected by the exact one's difference at the current estimate; iterated, the fit converges to a
+    point where the corrected and the time-domain models agree).  Top mounts are left out of both
+    predictions: the correction is the friction's, on the car without them."""
+    if not rm.friction:
+        return np.ones(n_rows, dtype=complex)
+    bare = replace(rm, tau={}, tau_strut={})
+    return predict_time_domain(bare, groups, n_rows) / predict(bare, groups, n_rows, starts)

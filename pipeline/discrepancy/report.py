@@ -188,6 +188,10 @@ def verdict_text(result: dict) -> str:
         lines.append(f"  step {i}: {s['effect']} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
                      f"{s['gap_after']['gap']:.4f}{' (partial)' if s.get('partial') else ''}")
         lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]
+    td = result.get("friction_time_domain")
+    if td:
+        lines.append(f"  friction: models corrected by the time domain's first harmonic (largest correction "
+                     f"{td['largest_correction_ln']:.3f} in |ln|H|| over the describing function)")
     crit = result.get("criterion")
     if crit:
         lines.append(f"  BIC {crit['bic_baseline']:.1f} -> {crit['bic_final']:.1f} ({crit['free_parameters']} free "

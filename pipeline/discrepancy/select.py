@@ -16,6 +16,7 @@ the same footing.
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
    strength did not run to "absent", no constrained parameter ends on a bound: :func:`_form_does_not_fit`);
+   a drift is larger than its nominal value's tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
    at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  A partial
    explanation whose residual is consistent with noise (:func:`.fingerprints.null_check`) is not
    extended.  The explanation of least BIC over every depth wins, then **backward elimination**
@@ -30,6 +31,14 @@ the same footing.
    more than ``BOOTSTRAP_DECISIVE`` times both the analytic threshold and every replicate so far (a
    noise-only improvement that large would be a chi2_k tail beyond 1e-20); ``effects.json`` records
    how many ran and why they stopped.
+   **Friction in the time domain**: the describing function behind ``suspension_friction`` assumes a
+   sinusoidal strut extension, and a strut that sticks for part of each cycle is off that by 2-5 % on
+   |H|, more than a good rig's noise, which the search would otherwise fill with drifts.  When friction
+   first enters the beam, the time domain's transmissibility over the describing function's at that fit
+   (:func:`.evaluate.friction_defect`: steady sine runs of the model with Jenkins elements, their first
+   harmonic) multiplies every later model with friction (a defect correction); at the chosen explanation
+   it is recomputed and the explanation refitted until the correction settles, and the confirmation
+   runs under the settled one (``effects.json``: ``friction_time_domain``).
 4. **How sure**: per parameter whether it is identified (its interval against its plausible range);
    per effect the alternatives within ``AMBIGUITY_DBIC`` (indistinguishable on the data) with the
    measurement that would separate them (:func:`separating_measurement`); a step after which the gap
@@ -51,7 +60,7 @@ from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
 from .candidates import Context, Effect, candidate_library
-from .evaluate import FrictionStarts, make_groups, predict, realise
+from .evaluate import FrictionStarts, friction_defect, make_groups, predict, realise
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
@@ -74,6 +83,14 @@ BOOTSTRAP_DECISIVE = 20.0  # ... when the effect's removal costs this many times
 FIT_TOL = 1e-6            # least squares' relative ftol (xtol stays 1e-8): chi2 to 1e-6 (0.01 at chi2 1e4), far
 #                           below the criterion's margins (BIC differences of 6, thresholds of 10 and more)
 HELDOUT_NFEV = 20         # the held-out refits start at the full fit's values, a few steps from their optimum
+FRICTION = "suspension_friction"
+# A drift of a nominal parameter smaller than this (|scale - 1|) is within the tolerance the nominal value
+# has anyway (spring rates +-5 % as manufactured, dampers +-10 %, corner weights +-1 %), so it is not
+# named as a missing effect however significant: with 1 % noise on 1,000 points a 0.3 % mass change is
+# "significant", and it is then the model's own small error, not physics.
+DRIFT_TOLERANCE = 0.03
+DEFECT_ROUNDS = 3         # the friction's time-domain correction recomputed at the chosen explanation, at most
+DEFECT_SETTLED = 0.2      # ... until it moves ln|H| by less than this many times the smallest noise sigma
 
 
 # --------------------------------------------------------------------------- parameter coordinates
@@ -122,9 +139,24 @@ class Problem:
             raise ValueError("baseline model undefined at some measured points")
         self.noise = noise or estimate_noise(self.d, residual(self.d, self.H_base))
         self.sigma = self.noise.sigma
+        self.defect = None      # the friction's time-domain correction (see set_defect), None until friction is fitted
+        self.defect_at: list = []
 
     def H(self, steps) -> np.ndarray:
-        return predict(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
+        H = predict(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
+        if self.defect is not None and any(e.name == FRICTION for e, _ in steps):
+            H = H * self.defect
+        return H
+
+    def set_defect(self, steps) -> float:
+        """Compute the describing function's error at the model ``steps`` (:func:`.evaluate.friction_defect`:
+        time domain over describing function, per row) and multiply it onto every model with friction
+        from now on; returns the largest change of ln|H| against the previous correction."""
+        new = friction_defect(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
+        old = self.defect if self.defect is not None else np.ones_like(new)
+        self.defect, self.defect_at = new, [(e.name, [float(x) for x in v]) for e, v in steps]
+        self.swap_cache.clear()   # the swaps were fitted under the old correction
+        return float(np.max(np.abs(np.log(np.abs(new / old)))))
 
     def r(self, steps, lnm=None) -> np.ndarray:
         return (self.lnm if lnm is None else lnm) - np.log(np.abs(self.H(steps)))
@@ -432,6 +464,14 @@ class Node:
         return self.chi2 + self.k * lnN
 
 
+def _within_tolerance(e: Effect, values) -> str | None:
+    """The reason a parameter drift is too small to name (:data:`DRIFT_TOLERANCE`), or None."""
+    if not e.name.startswith("parameter:") or abs(float(values[0]) - 1.0) >= DRIFT_TOLERANCE:
+        return None
+    return (f"a drift of {100 * (float(values[0]) - 1):+.1f} % is within the nominal value's tolerance "
+            f"(+-{100 * DRIFT_TOLERANCE:.0f} %)")
+
+
 def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
     """The cheap checks of one candidate added to ``parent`` (reasons it fails, and the evidence)."""
     lnN = math.log(prob.N)
@@ -456,6 +496,9 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
         reasons.append("implausible: strength parameter at its far bound " +
                        ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far))
     reasons += _form_does_not_fit(e, mine)
+    small = _within_tolerance(e, f.values(e.name))
+    if small:
+        reasons.append(small)
     expl = _explained(prob, fp["cells"][fp["cells"]["flagged"]], f)
     ev["explained_fraction"] = expl
     if expl["best"] < MIN_EXPLAINED:
@@ -503,14 +546,40 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
                              "reason": "; ".join(reasons), "evidence": ev})
             continue
         children.append(Node(list(f.effects), f.chi2, f, node, e, ev))
+    with_friction = [c for c in children if FRICTION in c.names]
+    if prob.defect is None and with_friction:
+        # the describing function's error at the first friction fit, kept for every later model with
+        # friction (refreshed at the chosen explanation: _search); these children refitted under it
+        prob.set_defect(min(with_friction, key=lambda c: c.chi2).effects)
+        children = [_refit(prob, c.effects, settings, like=c) if FRICTION in c.names else c for c in children]
     return children
 
 
-def _refit(prob: Problem, effects, settings: Settings) -> Node:
+def _refit(prob: Problem, effects, settings: Settings, like: Node | None = None) -> Node:
+    """The effects refitted jointly from their values (``like``: keep that node's place in the search)."""
     if not effects:
         return Node([], float(np.sum((prob.r([]) / prob.sigma) ** 2)))
     f = fit(prob, effects, None, max_nfev=settings.max_nfev)
+    if like is not None:
+        return Node(list(f.effects), f.chi2, f, like.parent, like.added, like.evidence)
     return Node(list(f.effects), f.chi2, f)
+
+
+def _settle_defect(prob: Problem, best: Node, settings: Settings, log=None) -> Node:
+    """Recompute the friction's time-domain correction at the chosen explanation and refit it, until the
+    correction settles (:data:`DEFECT_ROUNDS`, :data:`DEFECT_SETTLED`): the search's models were
+    corrected at its first friction fit, the answer is fitted under its own.  An effect that was needed
+    only for the old correction fails its confirmation (:func:`_confirm`, under the settled one)."""
+    for i in range(DEFECT_ROUNDS):
+        if FRICTION not in best.names:
+            break
+        change = prob.set_defect(best.effects)
+        best = _refit(prob, best.effects, settings)
+        if log:
+            log(f"  friction time-domain correction {i + 1}: moved ln|H| by at most {change:.4f}")
+        if change < DEFECT_SETTLED * float(np.min(prob.sigma)):
+            break
+    return best
 
 
 def _forward(prob: Problem, lib: list, settings: Settings, rejected: list, log, start: list) -> tuple[Node, list]:
@@ -562,8 +631,10 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     The drifts of nominal parameters are searched on their own first and their best explanation joins
     the empty model as a start of the full search: a baseline far off in a nominal value (the printed
     tyre stiffness of a radial tyre is about twice too stiff) hides every structural effect from a
-    screen against it.  After backward elimination each effect is tried swapped for every other
-    candidate (:func:`_swaps`); a swap that lowers the BIC is taken and the search goes on from it."""
+    screen against it.  After backward elimination (and the friction's correction settled at the
+    explanation: :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse)
+    each effect is tried swapped for every other candidate (:func:`_swaps`); a swap that lowers the BIC
+    is taken and the search goes on from it."""
     lnN = math.log(prob.N)
     root = _refit(prob, [], settings)
     drifts = [e for e in lib if e.name.startswith("parameter:")]
@@ -571,7 +642,7 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     start = [root] + ([d_best] if d_best is not root else [])
     best, more = _forward(prob, lib, settings, rejected, log, start)
     kept += more
-    best = _backward(prob, best, settings, rejected)
+    best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
     for _ in range(MAX_SWAP_ROUNDS):
         swaps = [(b, e, node) for e, _ in best.effects for b, a, node in _swaps(prob, best, e, settings, lib) if b < -1.0]
         if not swaps:
@@ -581,7 +652,7 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
                          "reason": f"swapped for {node.added.name}: BIC lower by {-behind:.1f}"})
         best, more = _forward(prob, lib, settings, rejected, log, [node])
         kept += more
-        best = _backward(prob, best, settings, rejected)
+        best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
     return best, sorted(kept, key=lambda n: n.bic(lnN))
 
 
@@ -608,6 +679,9 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
                 why.append(f"removing it costs d_chi2 = {d_chi2:.1f}, not above the threshold {thr:.1f}")
             if not ho["passed"]:
                 why.append("held-out gap did not fall")
+            small = _within_tolerance(e, v)
+            if small:
+                why.append(small)
             evidence[e.name] = ev
             if why:
                 failed.append((d_chi2, e, "; ".join(why)))
@@ -664,7 +738,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
             continue
         iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
         if not any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv) or \
-                _form_does_not_fit(a, iv):
+                _form_does_not_fit(a, iv) or _within_tolerance(a, node.fit.values(a.name)):
             continue
         out.append({"effect": a.name, "d_bic_behind": float(behind),
                     "gap": gap_summary(prob.d, prob.r(node.effects), prob.sigma)["ratio"], "parameters": iv,
@@ -730,6 +804,9 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                           "free_parameters": best.k, "beam": settings.beam},
             "final_gap": final_gap, "partial": partial, "noise": prob.noise.to_dict(),
             "final_parameters": iv,
+            "friction_time_domain": ({"corrected_at": prob.defect_at,
+                                      "largest_correction_ln": float(np.max(np.abs(np.log(np.abs(prob.defect)))))}
+                                     if prob.defect is not None else None),
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
             "peaks_baseline": peak_errors(prob.d, prob.H([])), "peaks_final": peak_errors(prob.d, prob.H(accepted)),
             "occupant": occupant, "n_points": prob.N, "runtime_s": time.perf_counter() - t0,

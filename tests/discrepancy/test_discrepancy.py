@@ -271,6 +271,23 @@ def test_a_drifted_nominal_parameter_is_named_alone(ctx, skeleton):
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
 
 
+def test_a_drift_within_the_nominal_values_tolerance_is_not_named(ctx, skeleton):
+    """Sprung mass 2 % heavy, measured at 0.1 % noise: significant many times over, but within what a
+    nominal mass is known to, so nothing is named and the verdict says a discrepancy remains; 6 % heavy
+    at the same noise is named."""
+    from pipeline.discrepancy.select import DRIFT_TOLERANCE
+    names = ["parameter:sprung_mass", "tyre_damping"]
+    small = S.synthesise(ctx, [S.truth_step("parameter:sprung_mass", (1.02,), ctx)], skeleton, sigma=0.001, seed=7)
+    res = run(small, "ballast:51", Settings(n_bootstrap=2, candidates=names))
+    assert res["baseline_gap"]["ratio"] > 2
+    assert res["effects"] == [] and "unexplained" in res["verdict"], res["verdict"]
+    assert any("within the nominal value's tolerance" in r["reason"] for r in res["rejected"]
+               if r["effect"] == "parameter:sprung_mass")
+    assert DRIFT_TOLERANCE < 0.06
+    large = S.synthesise(ctx, [S.truth_step("parameter:sprung_mass", (1.06,), ctx)], skeleton, sigma=0.001, seed=7)
+    assert run(large, "ballast:51", Settings(n_bootstrap=2, candidates=names))["effects"] == ["parameter:sprung_mass"]
+
+
 def test_measured_pad_pattern_drives_the_model(ctx):
     """With the ETL's per-corner pad accelerations the model is driven by what the pads did: its
     transmissibility equals the dynamics FRF of that pattern (output over the pattern's own pad pitch)."""

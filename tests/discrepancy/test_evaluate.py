@@ -6,11 +6,17 @@ exact stick/slip return mapping, itself checked against an independent event-dri
 ``tests/simulate/test_jenkins_reference.py``).  Its first harmonic is what a rig's H1 reads; the
 frequency-domain describing function must agree with it where the struts slide, stick, or both
 within a cycle.
+
+The reference car's friction (tests/discrepancy/refcar: rigid Coulomb, tanh-regularised, its own
+trapezoidal integrator) checks the evaluator's time-domain prediction, which corrects the describing
+function once friction is fitted.
 """
 
 from __future__ import annotations
 
 import math
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,6 +27,10 @@ from pipeline.discrepancy.gap import normalise
 from pipeline.dynamics import JenkinsElement, jenkins_time_response
 
 from . import synthetic as S
+
+sys.path.insert(0, str(Path(__file__).parent))
+import refcar  # noqa: E402
+from refcar import car  # noqa: E402
 
 FS = 1000.0
 
@@ -92,3 +102,48 @@ def test_friction_newton_converges_to_a_fixed_point():
         Af = A + np.einsum("fj,jn,jm->fnm", Z, G, G)
         X2 = np.linalg.solve(Af, V.input_forces(rm.asm, s, u)[..., None])[..., 0]
         assert np.max(np.abs(X2 - X)) < 1e-6 * np.max(np.abs(X))
+
+
+def test_time_domain_prediction_matches_the_reference_cars_rigid_coulomb_friction():
+    """The reference car's struts stick rigidly; at its friction forces (and a mount at the candidate's
+    upper bound: as good as rigid) the time-domain prediction follows its truth where the describing
+    function is off by a few per cent."""
+    forces = (165.0, 111.0)
+    hidden = car.Hidden("friction", "coulomb", {"front_n": forces[0], "rear_n": forces[1]})
+    modes = ("heave", "pitch")
+    case = refcar.Case(effects=[hidden], kind="effect", occupant="human", modes=modes,
+                       paths={m: refcar.DEFAULT_PATHS[m] for m in modes}, noise=0.0, with_phase=False,
+                       with_coherence=False, velocity_levels_mm_s=(80.0,), jitter=False,
+                       frequencies=tuple(np.round(np.geomspace(0.8, 18.0, 14), 2)), seed=1)
+    d = normalise(refcar.measured_table(case))
+    ctx = C.Context("human")
+    fr = C.get_effect("suspension_friction", ctx)
+    rm = V.realise(ctx, [(fr, (*forces, fr.bounds[2][1]))])
+    groups = V.make_groups(d, rm.asm.outputs)
+    lnm = np.log(d["magnitude"].to_numpy())
+    td = np.log(np.abs(V.predict_time_domain(rm, groups, len(d)))) - lnm
+    df = np.log(np.abs(V.predict(rm, groups, len(d)))) - lnm
+    lin = np.log(np.abs(V.predict(V.realise(ctx, []), groups, len(d)))) - lnm
+    rms = lambda e: float(np.sqrt(np.mean(e ** 2)))  # noqa: E731
+    assert rms(lin) > 0.10                           # the friction matters ...
+    assert rms(td) < 0.007 and np.max(np.abs(td)) < 0.025, (rms(td), np.max(np.abs(td)))
+    assert rms(df) > 3 * rms(td), (rms(df), rms(td))   # ... and the describing function is the worse of the two
+    # (measured: time domain 0.35 % rms, 1.3 % worst; describing function 2.3 % and 10.5 %; no friction 31 % rms)
+
+
+def test_friction_defect_is_one_without_friction_and_leaves_top_mounts_out():
+    ctx = C.Context("ballast:51")
+    sk = S.design((1.0, 2.0, 5.0, 12.0), (40.0,), {"heave": ("floor/pad", "seat/pad")})
+    d = normalise(sk.assign(magnitude=1.0))
+    tm = C.get_effect("strut_top_mount", ctx)
+    plain = V.realise(ctx, [(tm, (0.004, 0.004))])
+    groups = V.make_groups(d, plain.asm.outputs)
+    assert np.all(V.friction_defect(plain, groups, len(d)) == 1)
+    fr = C.get_effect("suspension_friction", ctx)
+    both = V.realise(ctx, [(tm, (0.004, 0.004)), (fr, (150.0, 100.0, 6e5))])
+    with pytest.raises(ValueError, match="top mount"):
+        V.predict_time_domain(both, groups, len(d))
+    only = V.realise(ctx, [(fr, (150.0, 100.0, 6e5))])
+    D = V.friction_defect(both, groups, len(d))
+    assert np.allclose(D, V.predict_time_domain(only, groups, len(d)) / V.predict(only, groups, len(d)))
+    assert np.max(np.abs(np.log(np.abs(D)))) > 0.005   # a real correction, at 40 mm/s and 150 N
