@@ -66,9 +66,10 @@ Candidates (``candidate_library``):
   amplitude, the strut's relative displacement amplitude, iterated to a fixed
   point (Newton's method in ln amplitude, at most ``FRICTION_ITERATIONS``
   steps).  That assumes a sinusoidal extension, which a strut that sticks for
-  part of each cycle does not have (errors of 2-5 % on |H|): once friction is
-  fitted, the search corrects every model with friction by the time domain's
-  difference at its fit (:func:`.evaluate.friction_defect`, in
+  part of each cycle does not have (against the reference car's rigid struts:
+  2.3 % rms and 10.5 % at worst on |H|): once friction is fitted, the search
+  corrects every model with friction by the time domain's difference at its
+  fit (:func:`.evaluate.friction_defect`, in
   :mod:`.select`).  Amplitude dependent: the fingerprint of a change between
   input amplitudes.
 - ``strut_top_mount``: a top mount ``k_b = c / tau`` (``tau_front``,

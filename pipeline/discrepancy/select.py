@@ -32,9 +32,10 @@ the same footing.
    noise-only improvement that large would be a chi2_k tail beyond 1e-20); ``effects.json`` records
    how many ran and why they stopped.
    **Friction in the time domain**: the describing function behind ``suspension_friction`` assumes a
-   sinusoidal strut extension, and a strut that sticks for part of each cycle is off that by 2-5 % on
-   |H|, more than a good rig's noise, which the search would otherwise fill with drifts.  When friction
-   first enters the beam, the time domain's transmissibility over the describing function's at that fit
+   sinusoidal strut extension, and a strut that sticks for part of each cycle is off that (against the
+   reference car's rigid struts: 2.3 % rms and 10.5 % at worst on |H|), more than a good rig's noise,
+   which the search would otherwise fill with drifts.  When friction first enters the beam, the time
+   domain's transmissibility over the describing function's at that fit
    (:func:`.evaluate.friction_defect`: steady sine runs of the model with Jenkins elements, their first
    harmonic) multiplies every later model with friction (a defect correction); at the chosen explanation
    it is recomputed and the explanation refitted until the correction settles, and the confirmation
