@@ -9,7 +9,8 @@ strut's extra impedance: the top mount's exact elimination, and the
 describing stiffness of Coulomb friction through its mount (a Jenkins
 element), found per frequency and amplitude by Newton's method on its fixed
 point in the struts' extension amplitudes (warm-started from the last
-solution held in a :class:`FrictionStarts` the caller owns).
+solution held in a :class:`FrictionStarts` the caller owns).  A measurement's
+calibration gain (:func:`reference_factor`) multiplies the rows it reads.
 """
 
 from __future__ import annotations
@@ -289,13 +290,34 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: Friction
     return out
 
 
+def reference_factor(steps, modes: np.ndarray, paths: np.ndarray, references: np.ndarray) -> np.ndarray | None:
+    """The factor the steps' calibration gains (effects with ``sensor``:
+    :func:`.candidates.calibration_candidates`) multiply the predicted |H| of each row by, None when no
+    step is one: a reference gain ``(mode, signal)`` divides the rows of that mode over that reference,
+    a path gain ``(mode, path)`` multiplies that path's rows; 1 elsewhere.
+
+    ``modes``, ``paths``, ``references``: per row, its rig mode, path (``response/reference``) and
+    the path's reference."""
+    out = None
+    for e, v in steps:
+        if e.sensor is None:
+            continue
+        mode, signal = e.sensor
+        out = np.ones(modes.size) if out is None else out
+        if "/" in signal:
+            out[(modes == mode) & (paths == signal)] *= float(v[0])
+        else:
+            out[(modes == mode) & (references == signal)] /= float(v[0])
+    return out
+
+
 def time_domain_fs(k_mount: float) -> float:
     """Integration rate (Hz) for Jenkins elements of stiffness ``k_mount`` (N/m): 1 kHz below about
-    2e7 N/m, then rising with sqrt(k) up to 4 kHz (the return mapping's stick/slip switch is first order in the step, and
-    its error grows with the stiffness that a sticking strut switches in; measured against the
-    reference car's rigid Coulomb struts: 1 kHz at 1e8 N/m doubles the error of 3 kHz; the force
-    iteration contracts by about ``k h^2 / (2 m)``, 0.3 at 3e8 N/m (the candidate's bound), 4 kHz and a
-    35 kg wheel)."""
+    2e7 N/m, then rising with sqrt(k) up to 4 kHz (the return mapping's stick/slip switch is first
+    order in the step, and its error grows with the stiffness that a sticking strut switches in;
+    measured against the reference car's rigid Coulomb struts: 1 kHz at 1e8 N/m doubles the error of
+    3 kHz; the force iteration contracts by about ``k h^2 / (2 m)``, 0.3 at 3e8 N/m (the candidate's
+    bound), 4 kHz and a 35 kg wheel)."""
     return 1000.0 * float(np.clip(round(math.sqrt(k_mount / 1e7)), 1, 4))
 
 

@@ -2,8 +2,10 @@
 
 ``write(result, out_dir)`` writes
 
-- ``effects.json``: ``verdict``, ``baseline_gap``, ``steps`` (effect,
-  parameters with 95 % intervals, gap_before, gap_after, evidence),
+- ``effects.json``: ``verdict``, ``baseline_gap``, ``steps`` (effect, its
+  ``kind``: 'structural', 'drift' or 'artefact' (a measurement's calibration,
+  not the vehicle), parameters with 95 % intervals, gap_before, gap_after,
+  evidence), ``effects``, ``structural_effects``, ``artefacts``,
   ``rejected`` (candidate, step, reason), ``final_gap``, ``noise``,
   fingerprints and peak errors;
 - ``residuals.csv`` and ``residuals.parquet``: one row per measured point with
@@ -185,7 +187,8 @@ def verdict_text(result: dict) -> str:
              f"({fg['ratio']:.2f} x noise)"]
     for i, s in enumerate(result["steps"], 1):
         ps = ", ".join(parameter_text(p) for p in s["parameters"])
-        lines.append(f"  step {i}: {s['effect']} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
+        art = " [a measurement artefact, not the vehicle]" if s.get("kind") == "artefact" else ""
+        lines.append(f"  step {i}: {s['effect']}{art} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
                      f"{s['gap_after']['gap']:.4f}{' (partial)' if s.get('partial') else ''}")
         lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]
     td = result.get("friction_time_domain")

@@ -1,9 +1,11 @@
 """Score the candidate effects and choose (or refuse to choose) the explanation of the discrepancy.
 
 The candidates (:func:`.candidates.candidate_library`) are structural effects (a seat frame, a
-powertrain, tyre damping, friction, top mounts) and drifts of nominal parameters (``parameter:<name>``,
-the baseline's uncertain ones included: tyre stiffness, strut damping, the seat); they compete on
-the same footing.
+powertrain, tyre damping, friction, top mounts), drifts of nominal parameters (``parameter:<name>``,
+the baseline's uncertain ones included: tyre stiffness, strut damping, the seat) and the measurement's
+calibration gains (a rig mode's reference, ``reference_gain:<mode>/<signal>``, or one path,
+``path_gain:<mode>:<path>``: :func:`.candidates.calibration_candidates`, an artefact, reported as
+one, not as the vehicle); they compete on the same footing.
 
 1. **Criterion**: BIC = chi2 + k ln N, chi2 the noise-weighted log-magnitude residual
    ``sum ((ln|H_meas| - ln|H_model|)/sigma)^2`` and k every free parameter of the explanation, so a
@@ -16,7 +18,7 @@ the same footing.
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
    strength did not run to "absent", no constrained parameter ends on a bound: :func:`_form_does_not_fit`);
-   a drift is larger than its nominal value's tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
+   a drift (or calibration gain) is larger than its tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
    at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  A partial
    explanation whose residual is consistent with noise (:func:`.fingerprints.null_check`) is not
    extended.  The explanation of least BIC over every depth wins, then **backward elimination**
@@ -60,8 +62,8 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .candidates import Context, Effect, candidate_library
-from .evaluate import FrictionStarts, friction_defect, make_groups, predict, realise
+from .candidates import Context, Effect, calibration_candidates, candidate_library, kind
+from .evaluate import FrictionStarts, friction_defect, make_groups, predict, realise, reference_factor
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
@@ -74,8 +76,8 @@ IDENTIFIED_WIDTH = 0.5
 # (a BIC difference below 6 is not "strong" evidence: Kass & Raftery 1995, J. Am. Stat. Assoc. 90, 773).
 AMBIGUITY_DBIC = 6.0
 SCREEN_STARTS = 2   # a screen runs least squares from the 2 best of a candidate's start points
-MAX_ALTERNATIVE_REFITS = 4
-MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by more forward search)   # per step: the closest screened candidates refitted to test them as alternatives
+MAX_ALTERNATIVE_REFITS = 4   # per step: the closest screened candidates refitted to test them as alternatives
+MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by more forward search)
 PARTIAL_RATIO = 2.0   # an explanation after which the gap stays above this many times the noise is partial
 AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
 CONSTRAINED_SE_Z = 0.25  # ... and the data push it there when its standard error (same coordinates) is below this
@@ -88,8 +90,11 @@ FRICTION = "suspension_friction"
 # A drift of a nominal parameter smaller than this (|scale - 1|) is within the tolerance the nominal value
 # has anyway (spring rates +-5 % as manufactured, dampers +-10 %, corner weights +-1 %), so it is not
 # named as a missing effect however significant: with 1 % noise on 1,000 points a 0.3 % mass change is
-# "significant", and it is then the model's own small error, not physics.
+# "significant", and it is then the model's own small error, not physics.  The same holds for a
+# reference channel's calibration gain (a back-to-back accelerometer calibration, ISO 16063-21, is good
+# to about 1 %; the rig's amplitude reference to a few per cent).
 DRIFT_TOLERANCE = 0.03
+VEHICLE_CACHE = 8         # the last few vehicle models' predictions kept (a fit's Jacobian steps revisit them)
 DEFECT_ROUNDS = 3         # the friction's time-domain correction recomputed at the chosen explanation, at most
 DEFECT_SETTLED = 0.2      # ... until it moves ln|H| by less than this many times the smallest noise sigma
 
@@ -142,12 +147,26 @@ class Problem:
         self.sigma = self.noise.sigma
         self.defect = None      # the friction's time-domain correction (see set_defect), None until friction is fitted
         self.defect_at: list = []
+        self.modes = self.d["mode"].astype(str).to_numpy()
+        self.paths = self.d["path"].astype(str).to_numpy()
+        self.references = np.array([p.split("/", 1)[-1] for p in self.paths], dtype=object)
+        self._vehicle_cache: dict = {}
 
     def H(self, steps) -> np.ndarray:
-        H = predict(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
-        if self.defect is not None and any(e.name == FRICTION for e, _ in steps):
-            H = H * self.defect
-        return H
+        """The model's transmissibility at every row: the vehicle's (its effects realised and solved,
+        friction corrected by the time domain) times the measurement's calibration gains."""
+        vehicle = [(e, v) for e, v in steps if e.sensor is None]
+        key = tuple((e.name, tuple(float(x) for x in v)) for e, v in vehicle)
+        H = self._vehicle_cache.get(key)
+        if H is None:   # a fit of a calibration gain alone re-solves nothing: the vehicle is the same
+            H = predict(realise(self.ctx, vehicle), self.groups, self.N, self.friction_starts)
+            if self.defect is not None and any(e.name == FRICTION for e, _ in vehicle):
+                H = H * self.defect
+            if len(self._vehicle_cache) >= VEHICLE_CACHE:
+                self._vehicle_cache.pop(next(iter(self._vehicle_cache)))
+            self._vehicle_cache[key] = H
+        g = reference_factor(steps, self.modes, self.paths, self.references)
+        return H.copy() if g is None else H * g
 
     def set_defect(self, steps) -> float:
         """Compute the describing function's error at the model ``steps`` (:func:`.evaluate.friction_defect`:
@@ -157,6 +176,7 @@ class Problem:
         old = self.defect if self.defect is not None else np.ones_like(new)
         self.defect, self.defect_at = new, [(e.name, [float(x) for x in v]) for e, v in steps]
         self.swap_cache.clear()   # the swaps were fitted under the old correction
+        self._vehicle_cache.clear()
         return float(np.max(np.abs(np.log(np.abs(new / old)))))
 
     def r(self, steps, lnm=None) -> np.ndarray:
@@ -404,8 +424,15 @@ def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequ
     d = normalise(pd.DataFrame(rows))
     groups = make_groups(d, realise(ctx, []).asm.outputs)
     starts = FrictionStarts()
-    diff = np.log(np.abs(predict(realise(ctx, list(model_a)), groups, len(d), starts)) /
-                  np.abs(predict(realise(ctx, list(model_b)), groups, len(d), starts)))
+    modes, paths = d["mode"].to_numpy(str), d["path"].to_numpy(str)
+    refs = np.array([p.split("/", 1)[-1] for p in paths])
+
+    def H(model):
+        g = reference_factor(model, modes, paths, refs)
+        H = predict(realise(ctx, [(e, v) for e, v in model if e.sensor is None]), groups, len(d), starts)
+        return H if g is None else H * g
+
+    diff = np.log(np.abs(H(list(model_a))) / np.abs(H(list(model_b))))
     d = d.assign(diff=diff)
     cell = d.groupby(["mode", "path", "band"])["diff"].apply(lambda x: float(np.sqrt(np.mean(x ** 2))))
     mode, path, band = cell.idxmax()
@@ -424,6 +451,8 @@ def step_phrase(step: dict) -> str:
     """One step as the verdict says it: the effect, or "A or B (indistinguishable ...)" with the measurement
     that would separate them, the parameters the data do not pin down, and "partial" with where the gap stays."""
     text = step["effect"]
+    if step.get("kind") == "artefact":
+        text += " [a measurement artefact, not the vehicle]"
     alts = step.get("alternatives") or []
     if alts:
         sep = alts[0]["separated_by"]
@@ -466,11 +495,13 @@ class Node:
 
 
 def _within_tolerance(e: Effect, values) -> str | None:
-    """The reason a parameter drift is too small to name (:data:`DRIFT_TOLERANCE`), or None."""
-    if not e.name.startswith("parameter:") or abs(float(values[0]) - 1.0) >= DRIFT_TOLERANCE:
+    """The reason a parameter drift or a calibration gain is too small to name (:data:`DRIFT_TOLERANCE`),
+    or None."""
+    if kind(e) == "structural" or abs(float(values[0]) - 1.0) >= DRIFT_TOLERANCE:
         return None
-    return (f"a drift of {100 * (float(values[0]) - 1):+.1f} % is within the nominal value's tolerance "
-            f"(+-{100 * DRIFT_TOLERANCE:.0f} %)")
+    what = "nominal value's" if kind(e) == "drift" else "calibration's"
+    return (f"a {'drift' if kind(e) == 'drift' else 'gain error'} of {100 * (float(values[0]) - 1):+.1f} % "
+            f"is within the {what} tolerance (+-{100 * DRIFT_TOLERANCE:.0f} %)")
 
 
 def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
@@ -629,16 +660,17 @@ def _backward(prob: Problem, best: Node, settings: Settings, rejected: list) -> 
 def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -> tuple[Node, list]:
     """The explanation of least BIC (see the module doc), and every partial explanation kept, best first.
 
-    The drifts of nominal parameters are searched on their own first and their best explanation joins
-    the empty model as a start of the full search: a baseline far off in a nominal value (the printed
-    tyre stiffness of a radial tyre is about twice too stiff) hides every structural effect from a
-    screen against it.  After backward elimination (and the friction's correction settled at the
-    explanation: :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse)
-    each effect is tried swapped for every other candidate (:func:`_swaps`); a swap that lowers the BIC
-    is taken and the search goes on from it."""
+    The drifts of nominal parameters and the calibration gains are searched on their own first and
+    their best explanation joins the empty model as a start of the full search: a baseline far off in
+    a nominal value (the printed tyre stiffness of a radial tyre is about twice too stiff), or data
+    read against a mis-calibrated reference, hides every structural effect from a screen against it.
+    After backward elimination (and the friction's correction settled at the explanation:
+    :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse) each effect
+    is tried swapped for every other candidate (:func:`_swaps`); a swap that lowers the BIC is taken
+    and the search goes on from it."""
     lnN = math.log(prob.N)
     root = _refit(prob, [], settings)
-    drifts = [e for e in lib if e.name.startswith("parameter:")]
+    drifts = [e for e in lib if kind(e) != "structural"]   # drifts and calibration gains
     d_best, kept = _forward(prob, drifts, settings, rejected, log, [root]) if drifts else (root, [root])
     start = [root] + ([d_best] if d_best is not root else [])
     best, more = _forward(prob, lib, settings, rejected, log, start)
@@ -754,7 +786,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     t0 = time.perf_counter()
     rng = np.random.default_rng(settings.seed)
     prob = Problem(data, occupant, normalised=normalised, noise=noise)
-    lib = candidate_library(prob.ctx)
+    lib = candidate_library(prob.ctx) + calibration_candidates(prob.modes, prob.paths)
     if settings.candidates is not None:
         lib = [e for e in lib if e.name in set(settings.candidates)]
     rejected: list[dict] = []
@@ -781,7 +813,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         ga = gap_summary(prob.d, prob.r(so_far), prob.sigma)
         mine = [p for p in iv if p["effect"] == e.name]
         last = i == len(order) - 1
-        steps.append({"effect": e.name, "description": e.description, "parameters": mine,
+        steps.append({"effect": e.name, "kind": kind(e), "description": e.description, "parameters": mine,
                       "not_identified": [p["name"] for p in mine if not p["identified"]],
                       "alternatives": _alternatives(prob, best, e, settings, lib),
                       "partial": bool(partial and last),
@@ -798,7 +830,8 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         verdict = (" + ".join(said) + "; " if said else "") + f"unexplained discrepancy at {where}"
     explored = [{"effects": sorted(n.names), "chi2": n.chi2, "bic": n.bic(lnN), "k": n.k} for n in kept[:12]]
     return {"verdict": verdict, "effects": named,
-            "structural_effects": [n for n in named if not n.startswith("parameter:")],
+            "structural_effects": [e.name for e, _ in order if kind(e) == "structural"],
+            "artefacts": [e.name for e, _ in order if kind(e) == "artefact"],
             "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected, "explored": explored,
             "criterion": {"name": "BIC", "n_points": prob.N, "bic_final": best.bic(lnN),
                           "bic_baseline": _refit(prob, [], settings).bic(lnN),

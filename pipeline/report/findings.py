@@ -93,7 +93,8 @@ def _verdict(effects: Mapping | None) -> str:
     def n(path: str, digits: int = 1) -> str:
         return number(effects, "effects.json", path, "effects", digits)
 
-    named = [st["effect"] for st in effects.get("steps", [])]
+    named = [st["effect"] for st in effects.get("steps", []) if st.get("kind") != "artefact"]
+    artefacts = [st["effect"] for st in effects.get("steps", []) if st.get("kind") == "artefact"]
     partial = [st for st in effects.get("steps", []) if st.get("partial")]
     where = sorted({w for st in partial for w in st.get("remaining", [])[:3]})
     parts = [f"<strong>Model against measurement</strong> (integrated 10-DOF model, characterisation runs): "
@@ -101,6 +102,8 @@ def _verdict(effects: Mapping | None) -> str:
              f"{n('final_gap.ratio')}&times; after"]
     if named:
         parts.append(f"; effects named: {esc(', '.join(named))}")
+    if artefacts:
+        parts.append(f"; measurement artefacts (not the vehicle): {esc(', '.join(artefacts))}")
     if where:
         parts.append(f"; still unexplained: {esc(', '.join(where))}")
     return f'<p class="verdict">{"".join(parts)}.</p>'

@@ -672,8 +672,9 @@ def discrepancy_section(reports_dir: Path, skip: tuple[str, ...] = ()) -> list[s
     bg, fg, noise = doc["baseline_gap"], doc["final_gap"], doc["noise"]
     parts = [H.paragraph(
         "The integrated 10-DOF model (Table 7.1) against the measured characterisation (ballast on the seat): "
-        "gap = RMS of ln(|H_measured| / |H_model|) over all points. Structural effects and drifts of nominal "
-        "parameters compete on one information criterion (BIC, every free parameter counted), searched with a "
+        "gap = RMS of ln(|H_measured| / |H_model|) over all points. Structural effects, drifts of nominal "
+        "parameters and the measurement's calibration gains (of a mode's reference or of one path: an artefact, "
+        "reported as one) compete on one information criterion (BIC, every free parameter counted), searched with a "
         "beam of partial explanations and backward elimination; each accepted effect passed a "
         "bootstrap-calibrated significance threshold and a held-out test (pipeline.discrepancy). A parameter is "
         "identified when its 95 % interval spans at most half its plausible range; alternatives within the "
@@ -688,7 +689,9 @@ def discrepancy_section(reports_dir: Path, skip: tuple[str, ...] = ()) -> list[s
     for i, st in enumerate(doc.get("steps", []), 1):
         ps = "; ".join(parameter_text(p) for p in st["parameters"])
         alts = "; ".join(alternative_text(a) for a in st.get("alternatives", []))
-        rows.append({"step": i, "effect": st["effect"], "parameters": ps,
+        what = {"structural": "vehicle: structural", "drift": "vehicle: nominal value off",
+                "artefact": "measurement artefact, not the vehicle"}.get(st.get("kind"), "")
+        rows.append({"step": i, "effect": st["effect"], "kind": what, "parameters": ps,
                      "gap_before": st["gap_before"]["gap"], "gap_after": st["gap_after"]["gap"],
                      "indistinguishable alternatives": alts or "none",
                      "partial": (f"yes: {', '.join(st.get('remaining', [])[:4])}" if st.get("partial") else "no")})

@@ -11,8 +11,11 @@ the workflow's answer is
 - ``wrong`` when something else is named, ``missed`` when nothing is named for a hidden effect and
   the residual is called noise, ``unexplained`` when nothing is named but a discrepancy is said to remain.
 
-Nulls must get ``none``; negative controls must get no name.  The confusion matrix is printed by
-class and by variant.
+Nulls must get ``none``; negative controls must get no name of the vehicle: ``none``, ``unexplained``,
+or ``artefact`` when what is named is only a measurement's calibration (``reference_gain:``, the
+result's ``artefacts``), which is the right answer for a reference channel's gain and not a vehicle
+effect; on an effect draw or a null a calibration gain is a wrong name like any other.  The confusion
+matrix is printed by class and by variant.
 """
 
 from __future__ import annotations
@@ -57,11 +60,14 @@ def truth_label(hidden) -> str:
     return f"{hidden.cls}/{hidden.variant}"
 
 
-def judge(case, named: list[str], alternatives: list[str], consistent: bool) -> str:
+def judge(case, named: list[str], alternatives: list[str], consistent: bool, artefacts=()) -> str:
     """``exact`` | ``alternative`` | ``wrong`` | ``missed`` | ``unexplained`` (see the module doc);
-    nulls and negative controls: ``none`` | ``unexplained`` | ``named``."""
+    nulls and negative controls: ``none`` | ``unexplained`` | ``named``, and for negative controls
+    ``artefact`` when every name is one of the measurement's ``artefacts``."""
     named_set = set(named)
     if not case.effects:
+        if case.kind == "negative_control" and named_set and named_set <= set(artefacts):
+            return "artefact"
         return "named" if named_set else ("none" if consistent else "unexplained")
     fams = [family(h) for h in case.effects]
     extra = named_set - set().union(*fams)
@@ -89,7 +95,8 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "run_s": time.perf_counter() - t1}
     alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
     consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
-    return {**out, "outcome": judge(case, res["effects"], alts, consistent), "named": list(res["effects"]),
+    return {**out, "outcome": judge(case, res["effects"], alts, consistent, res["artefacts"]),
+            "named": list(res["effects"]),
             "alternatives": alts, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],
             "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
@@ -110,7 +117,7 @@ def _row(r: dict, by: str) -> str:
 
 def confusion(results: list[dict], by: str = "class") -> pd.DataFrame:
     """Counts of outcomes (columns) per hidden truth (rows: class, or class/variant with ``by='variant'``)."""
-    cols = ["exact", "alternative", "wrong", "missed", "unexplained", "none", "named", "error"]
+    cols = ["exact", "alternative", "wrong", "missed", "unexplained", "none", "artefact", "named", "error"]
     M = pd.DataFrame(0, index=sorted({_row(r, by) for r in results}), columns=cols)
     for r in results:
         M.loc[_row(r, by), r["outcome"]] += 1

@@ -357,3 +357,52 @@ def test_noise_from_smoothness_is_tested_with_its_own_uncertainty():
         as_exact.append(FP.p_value(tot, f.size) < 0.05)
     assert 0.03 < np.mean(with_f) < 0.075
     assert np.mean(as_exact) > 2 * np.mean(with_f)
+
+
+# --------------------------------------------------------------------------- measurement artefacts
+
+def test_calibration_gains_of_references_and_paths_scale_only_their_rows(ctx):
+    """A reference gain per (mode, pad reference) of the measured paths, none for a path over the floor;
+    a path gain per path that shares its reference with another (a lone one is its reference's gain).
+    A reference gain g divides |H| of exactly its mode's rows over its reference, a path gain multiplies
+    exactly its path's rows; the rest untouched."""
+    paths = {"heave": ("floor/pad", "seat/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)}
+    tab = S.synthesise(ctx, [], S.design(FREQS, (80.0,), paths), sigma=0.0)
+    lib = {e.name: e for e in C.calibration_candidates(tab["mode"], tab["path"])}
+    assert set(lib) == {"reference_gain:heave/pad", "reference_gain:pitch/pad_pitch",
+                        "path_gain:heave:floor/pad", "path_gain:heave:seat/pad"}, sorted(lib)
+    assert all(C.kind(e) == "artefact" for e in lib.values())
+    assert C.kind(C.get_effect("tyre_damping", ctx)) == "structural"
+    assert C.kind(C.get_effect("parameter:damping", ctx)) == "drift"
+    prob = Problem(tab, "ballast:51")
+    mode, path = prob.d["mode"].to_numpy(), prob.d["path"].to_numpy()
+    for name, g, hit, factor in [("reference_gain:heave/pad", 1.1, (mode == "heave") & (path != "seat/floor"), 1 / 1.1),
+                                 ("reference_gain:pitch/pad_pitch", 0.9, mode == "pitch", 1 / 0.9),
+                                 ("path_gain:heave:seat/pad", 1.07, (mode == "heave") & (path == "seat/pad"), 1.07)]:
+        ratio = prob.H([(lib[name], (g,))]) / prob.H([])
+        assert hit.any() and (~hit).any()
+        assert np.allclose(ratio[hit], factor, rtol=1e-12), name
+        assert np.allclose(ratio[~hit], 1.0, rtol=1e-12), name
+
+
+def test_a_mis_calibrated_reference_is_named_a_measurement_artefact_not_the_vehicle():
+    """The independent reference car measured with its pitch reference reading 8 % low (every pitch
+    path over pad_pitch 8 % high, the negative control of tests/discrepancy/refcar): no vehicle effect
+    is named; the pitch reference's gain is, as an artefact, with its value (0.926) inside its interval."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import refcar
+    from refcar import car
+
+    case = refcar.Case(effects=[], kind="negative_control", occupant="ballast:51", modes=("heave", "pitch"),
+                       paths={m: refcar.DEFAULT_PATHS[m] for m in ("heave", "pitch")}, noise=0.02,
+                       with_phase=False, with_coherence=False, velocity_levels_mm_s=(40.0, 80.0), jitter=True,
+                       frequencies=refcar.FREQUENCIES, seed=11,
+                       artefacts=[car.Hidden("artefact", "reference_gain", {"mode": "pitch", "gain": 1.08, "up": True})])
+    res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
+    assert res["effects"] == ["reference_gain:pitch/pad_pitch"] == res["artefacts"], res["verdict"]
+    assert res["structural_effects"] == [] and "measurement artefact" in res["verdict"]
+    (p,) = res["steps"][0]["parameters"]
+    assert p["low"] <= 1 / 1.08 <= p["high"], p
+    assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]

@@ -12,6 +12,9 @@ that the ten draws define (the exact set named in 90 % of effect cases, the trut
 stated alternatives in 97 %, ``none`` on 95 % of nulls, the final gap within 1.5 x noise in 90 % of
 exact answers; these ten hold no negative control, so "no artefact named" is undefined here and said
 so).  On 40 draws the targets are not all reached yet (see the README): ten draws cannot show that.
+The negative controls are therefore run on their own: one of each sensor artefact the reference car
+has (a narrow bump on one path, one path's calibration gain, one mode's reference gain), none of
+which may be named as the vehicle.
 """
 
 from __future__ import annotations
@@ -19,6 +22,7 @@ from __future__ import annotations
 import math
 import os
 
+import numpy as np
 import pytest
 
 from . import refcar
@@ -53,3 +57,21 @@ def test_targets_of_issue_10_on_these_draws(suite, capsys):
     for k, target in TARGETS.items():
         if k not in undefined:
             assert rt[k] >= target, f"{k} = {rt[k]:.1%} (target {target:.0%})\n{text}"
+
+
+@pytest.fixture(scope="module")
+def negative_controls():
+    rng = np.random.default_rng(SEED)
+    cases = [refcar.draw_case(rng, "negative_control", variant=v) for v in refcar.ARTEFACTS]
+    results = run_suite(cases, jobs=min(2, os.cpu_count() or 1), n_bootstrap=3)
+    return results, rates(results), report_text(results)
+
+
+def test_no_sensor_artefact_is_named_as_the_vehicle(negative_controls, capsys):
+    """One draw of each of the reference car's sensor artefacts: no vehicle effect named (``none``,
+    ``unexplained``, or the measurement's own calibration gain: ``artefact``)."""
+    results, rt, text = negative_controls
+    with capsys.disabled():
+        print("\n" + text)
+    assert rt["errors"] == 0 and len(results) == len(refcar.ARTEFACTS), text
+    assert rt["negative_unnamed_rate"] >= TARGETS["negative_unnamed_rate"], text
