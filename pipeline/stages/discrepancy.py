@@ -96,7 +96,8 @@ def run(measured: Path, dest: Path, *, occupant: str = DEFAULT_CHARACTERISATION_
                 simulated=simulated)
     print(verdict_text(result))
     summary_line(STAGE, rows_read=len(table), rows_used=len(data), rows_dropped=len(considered) - len(data),
-                 effects_named=len(result["effects"]),
+                 effects_named=len(result["effects"]) - len(result["artefacts"]),
+                 measurement_artefacts_named=len(result["artefacts"]),
                  gap=f"{result['baseline_gap']['gap']:.4f} -> {result['final_gap']['gap']:.4f}",
                  runtime_s=round(result["runtime_s"], 1), written=str(dest / "effects.json"))
     return {"skipped": False, "verdict": doc["verdict"], "effects": doc["effects"]}
