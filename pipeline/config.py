@@ -266,8 +266,8 @@ class Discrepancy:
                             rules=(OCCUPANT,))
     bootstrap: int = setting(19, "Parametric-bootstrap replicates of the significance threshold.", INTEGER,
                              rules=(_at_least(0),))
-    max_effects: int = setting(6, "At most this many effects in an explanation (structural effects and "
-                               "parameter drifts alike), found by a beam search.", INTEGER,
+    max_effects: int = setting(6, "At most this many effects in an explanation (structural effects, "
+                               "parameter drifts and measurement artefacts alike), found by a beam search.", INTEGER,
                                rules=(_at_least(1),))
 
 

@@ -92,27 +92,30 @@ Candidates (``candidate_library``):
   may not be accurate enough"; the seat) are candidates like any other: a
   drift must earn its parameter under the same criterion as a structural effect.
 - Measurement artefacts, not vehicle physics (:func:`calibration_candidates`,
-  from the measured paths): ``reference_gain:<mode>/<signal>``, one per rig
-  mode and pad reference signal (``heave/pad``, ``pitch/pad_pitch``, ...):
-  the reference channel of that mode reads ``gain`` (x true, 0.7..1.43, log,
-  absent 1) times the pads' motion, so every path of the mode over it reads
-  ``|H| / gain``; and ``path_gain:<mode>:<path>``, one per measured path that
-  is not the only one over its reference (else it is that reference's gain):
-  that path alone reads ``gain x |H|`` (a response sensor's or a channel's
-  mis-set sensitivity).  No vehicle effect produces either: a transmissibility
-  tends to its rigid-body value (1 between like signals) as the frequency
-  falls, a gain does not, and a vehicle always has ``|seat/pad| = |seat/floor|
-  |floor/pad|``, which one path's gain breaks.  They compete like drifts, are
-  reported as artefacts (:func:`kind`), and are not named within a
-  calibration's tolerance (a back-to-back accelerometer calibration is good to
-  about 1 %, ISO 16063-21; the selection's ``DRIFT_TOLERANCE``).
+  from the measured paths): ``reference_gain:<mode>``, one per rig mode with
+  paths over the pads (``pad``, ``pad_pitch``, ``pad_roll``: all computed from
+  the same pad transducers and the mode's one drive): the mode's reference
+  reads ``gain`` (x true, 0.7..1.43, log, absent 1) times the pads' motion,
+  so every path of the mode over the pads reads ``|H| / gain``; and
+  ``path_gain:<mode>:<path>``, one per measured path, except the one path
+  over the pads of a mode that has only it (that is the reference's gain):
+  that path alone reads ``gain x |H|`` (one channel's or one processing
+  step's gain; a response sensor's own gain, which would scale every path of
+  that signal, is not a candidate).  No vehicle effect produces either: a
+  transmissibility tends to its rigid-body value (1 between like signals) as
+  the frequency falls, a gain does not, and a vehicle always has
+  ``|seat/pad| = |seat/floor| |floor/pad|``, which one path's gain breaks.
+  They compete like drifts, are reported as artefacts (:func:`kind`), and
+  are not named within a calibration's tolerance (a back-to-back
+  accelerometer calibration is good to about 1 %, ISO 16063-21; the
+  selection's ``DRIFT_TOLERANCE``).
 
 An effect changes the prediction in one of three ways: ``apply`` edits the
 model's description (bodies, connections: :mod:`pipeline.dynamics.assembly`);
 ``strut`` adds an impedance to the struts (top mount, friction) that
 :mod:`.evaluate` eliminates exactly or solves for in the frequency domain;
-``sensor`` (``(mode, signal)``: a reference signal, or a whole path) marks a
-calibration gain on the rows of that mode over that reference (or of that
+``sensor`` (``(mode, "pad")``: the mode's reference, or ``(mode, path)``)
+marks a calibration gain on the rows of that mode over the pads (or of that
 path), which :mod:`.evaluate` multiplies onto the prediction
 (:func:`.evaluate.reference_factor`).
 """
@@ -164,7 +167,7 @@ class Effect:
     overrides: Callable | None = None   # (values, ctx) -> {connection/body edits} (parameter scale)
     strut: Callable | None = None       # (values, ctx) -> {'tau'|'tau_strut': {corner: s}, 'friction': {corner: F}, 'k_mount': N/m}
     bound_ok: tuple[int, ...] = ()
-    sensor: tuple[str, str] | None = None   # (mode, reference signal or path) whose calibration gain this is
+    sensor: tuple[str, str] | None = None   # (mode, 'pad' or a path) whose calibration gain this is
 
     @property
     def k(self) -> int:
@@ -421,26 +424,31 @@ def kind(e: Effect) -> str:
 
 def calibration_candidates(modes, paths) -> list[Effect]:
     """The measurement's calibration gains for the measured rows (``modes``, ``paths``: equal-length
-    sequences, one per row; a path is ``response/reference``): ``reference_gain:<mode>/<signal>`` per
-    (mode, pad reference), ``path_gain:<mode>:<path>`` per path that shares its mode's reference with
-    another path (see the module doc; :func:`.evaluate.reference_factor` applies them)."""
+    sequences, one per row; a path is ``response/reference``): ``reference_gain:<mode>`` per mode with
+    paths over the pads, ``path_gain:<mode>:<path>`` per path but a mode's only path over the pads
+    (see the module doc; :func:`.evaluate.reference_factor` applies them)."""
     pairs = sorted({(str(m), str(p)) for m, p in zip(modes, paths) if "/" in str(p)})
-    ref = lambda p: p.split("/", 1)[1]   # noqa: E731
-    over = {}
+    over_pads = {}
     for m, p in pairs:
-        over.setdefault((m, ref(p)), []).append(p)
+        if is_over_pads(p):
+            over_pads.setdefault(m, []).append(p)
     common = dict(bounds=(REFERENCE_GAIN_BOUNDS,), absent=(1.0,), units=("x true",), strength=(0,), log=(True,),
                   starts=((0.9,), (1.1,)),
                   fingerprint={"scope": "any", "kinds": {"level", "shifted_resonance"}, "band": (0.0, 25.0)})
-    out = [Effect(f"reference_gain:{m}/{sig}", ("gain",), **common, sensor=(m, sig),
-                  description=f"calibration gain of the {sig} reference in {m} (a measurement artefact, not the "
-                              f"vehicle: every {m} path over {sig} reads |H| / gain)")
-           for (m, sig) in sorted(over) if sig.startswith("pad")]
+    out = [Effect(f"reference_gain:{m}", ("gain",), **common, sensor=(m, "pad"),
+                  description=f"calibration gain of the pad reference in {m} (a measurement artefact, not the "
+                              f"vehicle: every {m} path over the pads reads |H| / gain)")
+           for m in sorted(over_pads)]
     out += [Effect(f"path_gain:{m}:{p}", ("gain",), **common, sensor=(m, p),
                    description=f"calibration gain of the {p} path in {m} (a measurement artefact, not the "
                                f"vehicle: that path alone reads gain x |H|)")
-            for m, p in pairs if len(over[(m, ref(p))]) > 1]
+            for m, p in pairs if not (is_over_pads(p) and len(over_pads[m]) == 1)]
     return out
+
+
+def is_over_pads(path: str) -> bool:
+    """Is the path's reference the pads' motion (``pad``, ``pad_pitch``, ``pad_roll``)?"""
+    return str(path).split("/", 1)[-1].startswith("pad")
 
 
 def get_effect(name: str, ctx: Context) -> Effect:

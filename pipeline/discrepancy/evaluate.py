@@ -290,24 +290,24 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: Friction
     return out
 
 
-def reference_factor(steps, modes: np.ndarray, paths: np.ndarray, references: np.ndarray) -> np.ndarray | None:
+def reference_factor(steps, modes: np.ndarray, paths: np.ndarray, over_pads: np.ndarray) -> np.ndarray | None:
     """The factor the steps' calibration gains (effects with ``sensor``:
     :func:`.candidates.calibration_candidates`) multiply the predicted |H| of each row by, None when no
-    step is one: a reference gain ``(mode, signal)`` divides the rows of that mode over that reference,
-    a path gain ``(mode, path)`` multiplies that path's rows; 1 elsewhere.
+    step is one: a reference gain ``(mode, 'pad')`` divides the rows of that mode over the pads, a path
+    gain ``(mode, path)`` multiplies that path's rows; 1 elsewhere.
 
-    ``modes``, ``paths``, ``references``: per row, its rig mode, path (``response/reference``) and
-    the path's reference."""
+    ``modes``, ``paths``, ``over_pads``: per row, its rig mode, its path (``response/reference``) and
+    whether that path's reference is the pads (:func:`.candidates.is_over_pads`)."""
     out = None
     for e, v in steps:
         if e.sensor is None:
             continue
         mode, signal = e.sensor
         out = np.ones(modes.size) if out is None else out
-        if "/" in signal:
-            out[(modes == mode) & (paths == signal)] *= float(v[0])
+        if signal == "pad":
+            out[(modes == mode) & over_pads] /= float(v[0])
         else:
-            out[(modes == mode) & (references == signal)] /= float(v[0])
+            out[(modes == mode) & (paths == signal)] *= float(v[0])
     return out
 
 

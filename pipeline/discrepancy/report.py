@@ -174,7 +174,8 @@ def parameter_text(p: dict) -> str:
 def alternative_text(a: dict) -> str:
     """An indistinguishable alternative: its BIC behind, its gap, and the measurement that separates it."""
     sep = a["separated_by"]
-    return (f"{a['effect']}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {sep['path']} in "
+    art = " [a measurement artefact, not the vehicle]" if a.get("kind") == "artefact" else ""
+    return (f"{a['effect']}{art}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {sep['path']} in "
             f"{sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
             f"{sep['difference_ln']:+.3f} in ln|H| there)")
 

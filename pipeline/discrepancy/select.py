@@ -3,7 +3,7 @@
 The candidates (:func:`.candidates.candidate_library`) are structural effects (a seat frame, a
 powertrain, tyre damping, friction, top mounts), drifts of nominal parameters (``parameter:<name>``,
 the baseline's uncertain ones included: tyre stiffness, strut damping, the seat) and the measurement's
-calibration gains (a rig mode's reference, ``reference_gain:<mode>/<signal>``, or one path,
+calibration gains (a rig mode's reference, ``reference_gain:<mode>``, or one path,
 ``path_gain:<mode>:<path>``: :func:`.candidates.calibration_candidates`, an artefact, reported as
 one, not as the vehicle); they compete on the same footing.
 
@@ -62,7 +62,7 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .candidates import Context, Effect, calibration_candidates, candidate_library, kind
+from .candidates import Context, Effect, calibration_candidates, candidate_library, is_over_pads, kind
 from .evaluate import FrictionStarts, friction_defect, make_groups, predict, realise, reference_factor
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
@@ -149,7 +149,7 @@ class Problem:
         self.defect_at: list = []
         self.modes = self.d["mode"].astype(str).to_numpy()
         self.paths = self.d["path"].astype(str).to_numpy()
-        self.references = np.array([p.split("/", 1)[-1] for p in self.paths], dtype=object)
+        self.over_pads = np.array([is_over_pads(p) for p in self.paths], dtype=bool)
         self._vehicle_cache: dict = {}
 
     def H(self, steps) -> np.ndarray:
@@ -165,7 +165,7 @@ class Problem:
             if len(self._vehicle_cache) >= VEHICLE_CACHE:
                 self._vehicle_cache.pop(next(iter(self._vehicle_cache)))
             self._vehicle_cache[key] = H
-        g = reference_factor(steps, self.modes, self.paths, self.references)
+        g = reference_factor(steps, self.modes, self.paths, self.over_pads)
         return H.copy() if g is None else H * g
 
     def set_defect(self, steps) -> float:
@@ -301,7 +301,7 @@ def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[
 
 @dataclass
 class Settings:
-    max_effects: int = 6                      # effects in an explanation (structural and drifts alike)
+    max_effects: int = 6                      # effects in an explanation (structural, drifts, artefacts alike)
     n_bootstrap: int = 19
     seed: int = 0
     candidates: Sequence[str] | None = None   # restrict the library (names); None = all
@@ -425,10 +425,10 @@ def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequ
     groups = make_groups(d, realise(ctx, []).asm.outputs)
     starts = FrictionStarts()
     modes, paths = d["mode"].to_numpy(str), d["path"].to_numpy(str)
-    refs = np.array([p.split("/", 1)[-1] for p in paths])
+    pads = np.array([is_over_pads(p) for p in paths], dtype=bool)
 
     def H(model):
-        g = reference_factor(model, modes, paths, refs)
+        g = reference_factor(model, modes, paths, pads)
         H = predict(realise(ctx, [(e, v) for e, v in model if e.sensor is None]), groups, len(d), starts)
         return H if g is None else H * g
 
@@ -456,7 +456,8 @@ def step_phrase(step: dict) -> str:
     alts = step.get("alternatives") or []
     if alts:
         sep = alts[0]["separated_by"]
-        text = (" or ".join([text] + [a["effect"] for a in alts]) +
+        mark = lambda a: a["effect"] + (" [a measurement artefact]" if a.get("kind") == "artefact" else "")  # noqa: E731
+        text = (" or ".join([text] + [mark(a) for a in alts]) +
                 f" (indistinguishable on these data, dBIC <= {AMBIGUITY_DBIC:g}; {sep['path']} in {sep['mode']} "
                 f"near {sep['frequency_hz']:.4g} Hz would separate them)")
     if step.get("not_identified"):
@@ -773,7 +774,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
         if not any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv) or \
                 _form_does_not_fit(a, iv) or _within_tolerance(a, node.fit.values(a.name)):
             continue
-        out.append({"effect": a.name, "d_bic_behind": float(behind),
+        out.append({"effect": a.name, "kind": kind(a), "d_bic_behind": float(behind),
                     "gap": gap_summary(prob.d, prob.r(node.effects), prob.sigma)["ratio"], "parameters": iv,
                     "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, levels)})
     return out

@@ -12,9 +12,10 @@ the workflow's answer is
   the residual is called noise, ``unexplained`` when nothing is named but a discrepancy is said to remain.
 
 Nulls must get ``none``; negative controls must get no name of the vehicle: ``none``, ``unexplained``,
-or ``artefact`` when what is named is only a measurement's calibration (``reference_gain:``, the
-result's ``artefacts``), which is the right answer for a reference channel's gain and not a vehicle
-effect; on an effect draw or a null a calibration gain is a wrong name like any other.  The confusion
+or ``artefact`` when what is named is only the case's own sensor artefact as a calibration candidate
+(:func:`artefact_names`: ``reference_gain:<mode>``, ``path_gain:<mode>:<path>``), which is the right
+answer for a channel's gain and not a vehicle effect; another artefact's name counts as ``named``, and
+on an effect draw or a null a calibration gain is a wrong name like any other.  The confusion
 matrix is printed by class and by variant.
 """
 
@@ -60,13 +61,31 @@ def truth_label(hidden) -> str:
     return f"{hidden.cls}/{hidden.variant}"
 
 
-def judge(case, named: list[str], alternatives: list[str], consistent: bool, artefacts=()) -> str:
+def artefact_names(case) -> set[str]:
+    """The calibration candidates that are the case's sensor artefacts: a mode's reference gain is
+    ``reference_gain:<mode>``; one path's gain is ``path_gain:<mode>:<path>``, or the mode's reference
+    gain when that path is the mode's only path over the pads; a bump is no gain at all."""
+    out = set()
+    for a in case.artefacts:
+        p = a.params
+        if a.variant == "reference_gain":
+            out.add(f"reference_gain:{p['mode']}")
+        elif a.variant == "path_gain":
+            out.add(f"path_gain:{p['mode']}:{p['path']}")
+            over_pads = [q for q in case.paths[p["mode"]] if q.split("/", 1)[1].startswith("pad")]
+            if over_pads == [p["path"]]:
+                out.add(f"reference_gain:{p['mode']}")
+    return out
+
+
+def judge(case, named: list[str], alternatives: list[str], consistent: bool) -> str:
     """``exact`` | ``alternative`` | ``wrong`` | ``missed`` | ``unexplained`` (see the module doc);
     nulls and negative controls: ``none`` | ``unexplained`` | ``named``, and for negative controls
-    ``artefact`` when every name is one of the measurement's ``artefacts``."""
+    ``artefact`` when every name is one of the case's own artefacts (:func:`artefact_names`, derived
+    from the hidden truth, not from the workflow's answer)."""
     named_set = set(named)
     if not case.effects:
-        if case.kind == "negative_control" and named_set and named_set <= set(artefacts):
+        if case.kind == "negative_control" and named_set and named_set <= artefact_names(case):
             return "artefact"
         return "named" if named_set else ("none" if consistent else "unexplained")
     fams = [family(h) for h in case.effects]
@@ -95,7 +114,7 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "run_s": time.perf_counter() - t1}
     alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
     consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
-    return {**out, "outcome": judge(case, res["effects"], alts, consistent, res["artefacts"]),
+    return {**out, "outcome": judge(case, res["effects"], alts, consistent),
             "named": list(res["effects"]),
             "alternatives": alts, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],

@@ -362,27 +362,40 @@ def test_noise_from_smoothness_is_tested_with_its_own_uncertainty():
 # --------------------------------------------------------------------------- measurement artefacts
 
 def test_calibration_gains_of_references_and_paths_scale_only_their_rows(ctx):
-    """A reference gain per (mode, pad reference) of the measured paths, none for a path over the floor;
-    a path gain per path that shares its reference with another (a lone one is its reference's gain).
-    A reference gain g divides |H| of exactly its mode's rows over its reference, a path gain multiplies
-    exactly its path's rows; the rest untouched."""
-    paths = {"heave": ("floor/pad", "seat/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",)}
+    """A reference gain per mode with paths over the pads (pitch-roll's pad_pitch and pad_roll paths
+    sharing it); a path gain per path, but not for a mode's only path over the pads (that is the
+    reference's gain). A reference gain g divides |H| of exactly its mode's rows over the pads, a path
+    gain multiplies exactly its path's rows, the rest untouched, on top of any vehicle effect (the
+    vehicle's prediction as predict() gives it; a cached prediction is not handed out to be changed)."""
+    paths = {"heave": ("floor/pad", "seat/pad", "seat/floor"), "pitch": ("floor_pitch/pad_pitch",),
+             "pitch-roll": ("floor_pitch/pad_pitch", "floor_roll/pad_roll")}
     tab = S.synthesise(ctx, [], S.design(FREQS, (80.0,), paths), sigma=0.0)
     lib = {e.name: e for e in C.calibration_candidates(tab["mode"], tab["path"])}
-    assert set(lib) == {"reference_gain:heave/pad", "reference_gain:pitch/pad_pitch",
-                        "path_gain:heave:floor/pad", "path_gain:heave:seat/pad"}, sorted(lib)
+    assert set(lib) == {"reference_gain:heave", "reference_gain:pitch", "reference_gain:pitch-roll",
+                        "path_gain:heave:floor/pad", "path_gain:heave:seat/pad", "path_gain:heave:seat/floor",
+                        "path_gain:pitch-roll:floor_pitch/pad_pitch", "path_gain:pitch-roll:floor_roll/pad_roll"}, \
+        sorted(lib)
     assert all(C.kind(e) == "artefact" for e in lib.values())
     assert C.kind(C.get_effect("tyre_damping", ctx)) == "structural"
     assert C.kind(C.get_effect("parameter:damping", ctx)) == "drift"
     prob = Problem(tab, "ballast:51")
     mode, path = prob.d["mode"].to_numpy(), prob.d["path"].to_numpy()
-    for name, g, hit, factor in [("reference_gain:heave/pad", 1.1, (mode == "heave") & (path != "seat/floor"), 1 / 1.1),
-                                 ("reference_gain:pitch/pad_pitch", 0.9, mode == "pitch", 1 / 0.9),
-                                 ("path_gain:heave:seat/pad", 1.07, (mode == "heave") & (path == "seat/pad"), 1.07)]:
+    tyre = (C.get_effect("tyre_damping", ctx), (500.0, 300.0))
+    H_tyre = V.predict(V.realise(ctx, [tyre]), prob.groups, prob.N)
+    for name, g, hit, factor in [("reference_gain:heave", 1.1, (mode == "heave") & (path != "seat/floor"), 1 / 1.1),
+                                 ("reference_gain:pitch-roll", 0.9, mode == "pitch-roll", 1 / 0.9),
+                                 ("path_gain:heave:seat/floor", 1.07, (mode == "heave") & (path == "seat/floor"), 1.07),
+                                 ("path_gain:pitch-roll:floor_roll/pad_roll", 0.95,
+                                  (mode == "pitch-roll") & (path == "floor_roll/pad_roll"), 0.95)]:
         ratio = prob.H([(lib[name], (g,))]) / prob.H([])
         assert hit.any() and (~hit).any()
         assert np.allclose(ratio[hit], factor, rtol=1e-12), name
         assert np.allclose(ratio[~hit], 1.0, rtol=1e-12), name
+        with_tyre = prob.H([tyre, (lib[name], (g,))])
+        assert np.allclose(with_tyre, H_tyre * np.where(hit, factor, 1.0), rtol=1e-9), name
+    first = prob.H([tyre])
+    first *= 2.0
+    assert np.allclose(prob.H([tyre]), H_tyre, rtol=1e-9)
 
 
 def test_a_mis_calibrated_reference_is_named_a_measurement_artefact_not_the_vehicle():
@@ -401,7 +414,7 @@ def test_a_mis_calibrated_reference_is_named_a_measurement_artefact_not_the_vehi
                        frequencies=refcar.FREQUENCIES, seed=11,
                        artefacts=[car.Hidden("artefact", "reference_gain", {"mode": "pitch", "gain": 1.08, "up": True})])
     res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
-    assert res["effects"] == ["reference_gain:pitch/pad_pitch"] == res["artefacts"], res["verdict"]
+    assert res["effects"] == ["reference_gain:pitch"] == res["artefacts"], res["verdict"]
     assert res["structural_effects"] == [] and "measurement artefact" in res["verdict"]
     (p,) = res["steps"][0]["parameters"]
     assert p["low"] <= 1 / 1.08 <= p["high"], p

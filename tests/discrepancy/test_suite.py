@@ -1,0 +1,36 @@
+"""The suite's judge (tests/discrepancy/suite.py): a negative control counts as not named only when
+what is named is that case's own sensor artefact, derived from the hidden truth."""
+
+from __future__ import annotations
+
+from . import refcar
+from .refcar import car
+from .suite import artefact_names, judge
+
+
+def _negative(artefact: car.Hidden, paths: dict) -> refcar.Case:
+    return refcar.Case(effects=[], kind="negative_control", occupant="ballast:51", modes=tuple(paths), paths=paths,
+                       noise=0.02, with_phase=False, with_coherence=False, velocity_levels_mm_s=(80.0,), jitter=False,
+                       frequencies=refcar.FREQUENCIES, seed=1, artefacts=[artefact])
+
+
+def test_a_negative_control_is_judged_by_its_own_artefact():
+    heave3 = {"heave": ("floor/pad", "seat/pad", "seat/floor")}
+    gain = _negative(car.Hidden("artefact", "path_gain", {"mode": "heave", "path": "seat/pad", "gain": 1.08,
+                                                          "up": False}), heave3)
+    assert artefact_names(gain) == {"path_gain:heave:seat/pad"}
+    assert judge(gain, ["path_gain:heave:seat/pad"], [], True) == "artefact"
+    assert judge(gain, ["reference_gain:heave"], [], True) == "named"      # another artefact's name
+    assert judge(gain, ["seat_cushion_mode"], [], True) == "named"
+    assert judge(gain, [], [], False) == "unexplained"
+    lone = _negative(car.Hidden("artefact", "path_gain", {"mode": "heave", "path": "floor/pad", "gain": 1.08,
+                                                          "up": True}), {"heave": ("floor/pad",)})
+    assert artefact_names(lone) == {"path_gain:heave:floor/pad", "reference_gain:heave"}
+    assert judge(lone, ["reference_gain:heave"], [], True) == "artefact"
+    ref = _negative(car.Hidden("artefact", "reference_gain", {"mode": "pitch", "gain": 1.1, "up": True}),
+                    {m: refcar.DEFAULT_PATHS[m] for m in ("heave", "pitch")})
+    assert judge(ref, ["reference_gain:pitch"], [], True) == "artefact"
+    assert judge(ref, ["reference_gain:heave"], [], True) == "named"
+    bump = _negative(car.Hidden("artefact", "bump", {"mode": "heave", "path": "seat/pad", "height": 0.25,
+                                                     "centre_hz": 5.0, "width_hz": 0.4}), heave3)
+    assert artefact_names(bump) == set() and judge(bump, ["path_gain:heave:seat/pad"], [], True) == "named"
