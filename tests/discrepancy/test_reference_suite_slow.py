@@ -11,7 +11,7 @@ given a name (the workflow must not invent an effect where none is), and every t
 that the ten draws define (the exact set named in 90 % of effect cases, the truth named or among the
 stated alternatives in 97 %, ``none`` on 95 % of nulls, the final gap within 1.5 x noise in 90 % of
 exact answers; these ten hold no negative control, so "no artefact named" is undefined here and said
-so).  On 40 draws the targets are not all reached yet (see the README): ten draws cannot show that.
+so).  On 150 draws the targets are not all reached yet (see the README): ten draws cannot show that.
 The negative controls are therefore run on their own: one of each sensor artefact the reference car
 has (a narrow bump on one path, one path's calibration gain, one mode's reference gain), none of
 which may be named as the vehicle.
