@@ -414,6 +414,9 @@ def candidate_library(ctx: Context) -> list[Effect]:
 REFERENCE_GAIN_BOUNDS = (0.7, 1 / 0.7)   # x true: a gross mis-calibration still inside
 
 
+ARTEFACT_NOTE = " [a measurement artefact, not the vehicle]"   # after an artefact's name wherever it is printed
+
+
 def kind(e: Effect) -> str:
     """'structural' (a missing part of the vehicle), 'drift' (a nominal parameter off) or 'artefact'
     (a measurement's calibration, not the vehicle: :func:`calibration_candidates`)."""

@@ -27,7 +27,7 @@ from pipeline.dynamics.models import CORNER_PATTERNS
 from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.response import dynamic_stiffness, input_forces
 
-from .candidates import CORNERS, FRICTION_MOUNT, Context
+from .candidates import CORNERS, FRICTION_MOUNT, Context, is_over_pads
 
 FRICTION_ITERATIONS = 30
 
@@ -290,6 +290,13 @@ def predict(rm: Realised, groups: Sequence[Group], n_rows: int, starts: Friction
     return out
 
 
+def calibration_rows(d) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Per row of a normalised table, what :func:`reference_factor` reads: its mode, its path and
+    whether that path is over the pads (:func:`.candidates.is_over_pads`); computed once per table."""
+    modes, paths = d["mode"].astype(str).to_numpy(), d["path"].astype(str).to_numpy()
+    return modes, paths, np.array([is_over_pads(p) for p in paths], dtype=bool)
+
+
 def reference_factor(steps, modes: np.ndarray, paths: np.ndarray, over_pads: np.ndarray) -> np.ndarray | None:
     """The factor the steps' calibration gains (effects with ``sensor``:
     :func:`.candidates.calibration_candidates`) multiply the predicted |H| of each row by, None when no
@@ -297,7 +304,7 @@ def reference_factor(steps, modes: np.ndarray, paths: np.ndarray, over_pads: np.
     gain ``(mode, path)`` multiplies that path's rows; 1 elsewhere.
 
     ``modes``, ``paths``, ``over_pads``: per row, its rig mode, its path (``response/reference``) and
-    whether that path's reference is the pads (:func:`.candidates.is_over_pads`)."""
+    whether that path's reference is the pads (:func:`calibration_rows`)."""
     out = None
     for e, v in steps:
         if e.sensor is None:

@@ -25,6 +25,7 @@ import numpy as np
 import pandas as pd
 
 from . import fingerprints as fpmod
+from .candidates import ARTEFACT_NOTE
 
 
 def _clean(o):
@@ -174,7 +175,7 @@ def parameter_text(p: dict) -> str:
 def alternative_text(a: dict) -> str:
     """An indistinguishable alternative: its BIC behind, its gap, and the measurement that separates it."""
     sep = a["separated_by"]
-    art = " [a measurement artefact, not the vehicle]" if a.get("kind") == "artefact" else ""
+    art = ARTEFACT_NOTE if a.get("kind") == "artefact" else ""
     return (f"{a['effect']}{art}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {sep['path']} in "
             f"{sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
             f"{sep['difference_ln']:+.3f} in ln|H| there)")
@@ -188,7 +189,7 @@ def verdict_text(result: dict) -> str:
              f"({fg['ratio']:.2f} x noise)"]
     for i, s in enumerate(result["steps"], 1):
         ps = ", ".join(parameter_text(p) for p in s["parameters"])
-        art = " [a measurement artefact, not the vehicle]" if s.get("kind") == "artefact" else ""
+        art = ARTEFACT_NOTE if s.get("kind") == "artefact" else ""
         lines.append(f"  step {i}: {s['effect']}{art} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
                      f"{s['gap_after']['gap']:.4f}{' (partial)' if s.get('partial') else ''}")
         lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]

@@ -62,8 +62,9 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .candidates import Context, Effect, calibration_candidates, candidate_library, is_over_pads, kind
-from .evaluate import FrictionStarts, friction_defect, make_groups, predict, realise, reference_factor
+from .candidates import ARTEFACT_NOTE, Context, Effect, calibration_candidates, candidate_library, kind
+from .evaluate import (FrictionStarts, calibration_rows, friction_defect, make_groups, predict, realise,
+                       reference_factor)
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
 
 ALPHA_EFFECT = 0.001
@@ -147,9 +148,7 @@ class Problem:
         self.sigma = self.noise.sigma
         self.defect = None      # the friction's time-domain correction (see set_defect), None until friction is fitted
         self.defect_at: list = []
-        self.modes = self.d["mode"].astype(str).to_numpy()
-        self.paths = self.d["path"].astype(str).to_numpy()
-        self.over_pads = np.array([is_over_pads(p) for p in self.paths], dtype=bool)
+        self.modes, self.paths, self.over_pads = calibration_rows(self.d)
         self._vehicle_cache: dict = {}
 
     def H(self, steps) -> np.ndarray:
@@ -424,12 +423,11 @@ def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequ
     d = normalise(pd.DataFrame(rows))
     groups = make_groups(d, realise(ctx, []).asm.outputs)
     starts = FrictionStarts()
-    modes, paths = d["mode"].to_numpy(str), d["path"].to_numpy(str)
-    pads = np.array([is_over_pads(p) for p in paths], dtype=bool)
+    rows = calibration_rows(d)
 
-    def H(model):
-        g = reference_factor(model, modes, paths, pads)
-        H = predict(realise(ctx, [(e, v) for e, v in model if e.sensor is None]), groups, len(d), starts)
+    def H(model):   # realise() leaves the calibration gains out; reference_factor applies them
+        g = reference_factor(model, *rows)
+        H = predict(realise(ctx, model), groups, len(d), starts)
         return H if g is None else H * g
 
     diff = np.log(np.abs(H(list(model_a))) / np.abs(H(list(model_b))))
@@ -452,7 +450,7 @@ def step_phrase(step: dict) -> str:
     that would separate them, the parameters the data do not pin down, and "partial" with where the gap stays."""
     text = step["effect"]
     if step.get("kind") == "artefact":
-        text += " [a measurement artefact, not the vehicle]"
+        text += ARTEFACT_NOTE
     alts = step.get("alternatives") or []
     if alts:
         sep = alts[0]["separated_by"]
@@ -498,11 +496,12 @@ class Node:
 def _within_tolerance(e: Effect, values) -> str | None:
     """The reason a parameter drift or a calibration gain is too small to name (:data:`DRIFT_TOLERANCE`),
     or None."""
-    if kind(e) == "structural" or abs(float(values[0]) - 1.0) >= DRIFT_TOLERANCE:
+    k = kind(e)
+    if k == "structural" or abs(float(values[0]) - 1.0) >= DRIFT_TOLERANCE:
         return None
-    what = "nominal value's" if kind(e) == "drift" else "calibration's"
-    return (f"a {'drift' if kind(e) == 'drift' else 'gain error'} of {100 * (float(values[0]) - 1):+.1f} % "
-            f"is within the {what} tolerance (+-{100 * DRIFT_TOLERANCE:.0f} %)")
+    what, whose = ("drift", "nominal value's") if k == "drift" else ("gain error", "calibration's")
+    return (f"a {what} of {100 * (float(values[0]) - 1):+.1f} % is within the {whose} tolerance "
+            f"(+-{100 * DRIFT_TOLERANCE:.0f} %)")
 
 
 def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
