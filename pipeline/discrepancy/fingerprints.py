@@ -23,7 +23,10 @@ Fingerprints of the flagged residual:
   (chi2 over those pairs, p < ALPHA);
 - ``scope``: 'seat' when every flagged cell is on a seat-referenced path
   (numerator ``seat*``) and no body path (numerator ``floor*``) is flagged,
-  'body' when only body paths are flagged... 'both' when both are.
+  'body' when only body paths are flagged... 'both' when both are; ``measured``: which of the two
+  kinds of path the table has at all.  A scope rules out an effect acting on the other part only
+  when that part was measured and is not flagged (:func:`compatible`): a seat's mass reacts on the
+  floor, so with no seat path in the table a body-only discrepancy may be the seat.
 """
 
 from __future__ import annotations
@@ -156,8 +159,10 @@ def fingerprint(d: pd.DataFrame, r: np.ndarray, sigma: np.ndarray, H_model: np.n
     seat = any(is_seat_path(p) for p, _ in flagged)
     body = any(not is_seat_path(p) for p, _ in flagged)
     scope = "both" if seat and body else "seat" if seat else "body" if body else "none"
+    measured = sorted({"seat" if is_seat_path(p) else "body" for p in d["path"].unique()})
     return {"consistent_with_noise": nc["consistent"], "p_global": nc["p_global"],
             "flagged": [f"{p} {b}" for p, b in sorted(flagged)], "kinds": sorted(kinds), "scope": scope,
+            "measured": measured,
             "features": features[:40], "amplitude": {k: v for k, v in amp.items() if k != "by_path"},
             "cells": nc["cells"]}
 
@@ -169,10 +174,13 @@ def compatible(effect, fp: dict) -> tuple[bool, str]:
     if scope == "none":
         return False, "no residual above noise"
     es = want.get("scope", "any")
-    if scope == "seat" and es == "body":
+    # the other part rules an effect out only when it was measured and shows nothing: a body effect
+    # moves every path over the pads, a seat's mass (and its occupant) reacts on the floor
+    measured = fp.get("measured", ("body", "seat"))
+    if scope == "seat" and es == "body" and "body" in measured:
         return False, "discrepancy confined to seat-referenced paths; effect acts on the body"
-    if scope == "body" and es == "seat":
-        return False, "discrepancy on body paths only; effect acts on the seat"
+    if scope == "body" and es == "seat" and "seat" in measured:
+        return False, "discrepancy on body paths only, and the seat paths measured show none; effect acts on the seat"
     kinds = set(fp["kinds"])
     needs = want.get("needs_when_testable")
     if needs == "amplitude_dependence" and fp["amplitude"].get("tested") and needs not in kinds:

@@ -175,6 +175,13 @@ def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     assert not FP.compatible(C.get_effect("powertrain_mode", ctx), seat_only)[0]
     assert FP.compatible(C.get_effect("seat_cushion_mode", ctx), seat_only)[0]
     assert not FP.compatible(C.get_effect("seat_cushion_mode", ctx), {"scope": "body", "kinds": ["level"]})[0]
+    # ... unless no seat path was measured: the seat's mass reacts on the floor; likewise a body effect
+    # with no body path measured
+    body_only = {"scope": "body", "kinds": ["level"], "measured": ["body"]}
+    assert FP.compatible(C.get_effect("seat_cushion_mode", ctx), body_only)[0]
+    assert not FP.compatible(C.get_effect("seat_cushion_mode", ctx), {**body_only, "measured": ["body", "seat"]})[0]
+    assert FP.compatible(C.get_effect("powertrain_mode", ctx), {**seat_only, "measured": ["seat"]})[0]
+    assert fp["measured"] == ["body", "seat"]
     fr = C.get_effect("suspension_friction", ctx)
     tab = normalise(S.synthesise(ctx, [(fr, (150.0, 100.0, 5e5))], skeleton, sigma=0.03, seed=1))
     prob = Problem(tab, "ballast:51", normalised=True)
@@ -418,4 +425,28 @@ def test_a_mis_calibrated_reference_is_named_a_measurement_artefact_not_the_vehi
     assert res["structural_effects"] == [] and "measurement artefact" in res["verdict"]
     (p,) = res["steps"][0]["parameters"]
     assert p["low"] <= 1 / 1.08 <= p["high"], p
+    assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
+
+
+def test_a_seat_seen_on_the_floor_alone_can_still_be_named_the_seat():
+    """With no seat path measured (heave ``floor/pad`` only, like a table printed in a report), a
+    discrepancy on the body paths cannot rule out the seat: its frame and occupant react on the floor.
+    The independent reference car with a 30 kg seat frame under the cushion (on mounts 0.5 x k5) and the
+    51 kg ballast: the seat is named, not a powertrain and drifts (as it was when the body-only scope
+    ruled the seat out), and the gap falls to noise."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import refcar
+    from refcar import car
+
+    seat = car.Hidden("seat", "frame_under_cushion", {"mass_kg": 30.0, "stiffness_x_k5": 0.5, "damping_ratio": 0.1,
+                                                      "gyration_pitch_m": 0.35, "gyration_roll_m": 0.4})
+    case = refcar.Case(effects=[seat], kind="effect", occupant="ballast:51", modes=("heave",),
+                       paths={"heave": ["floor/pad"]}, noise=0.03, with_phase=False, with_coherence=False,
+                       velocity_levels_mm_s=(40.0, 120.0), jitter=True, frequencies=refcar.FREQUENCIES, seed=5)
+    table = refcar.measured_table(case)
+    assert set(table["path"]) == {"floor/pad"}
+    res = run(table, "ballast:51", Settings(n_bootstrap=3))
+    assert res["effects"] == ["seat_cushion_mode"], res["verdict"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
