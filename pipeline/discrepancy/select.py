@@ -19,10 +19,13 @@ one, not as the vehicle); they compete on the same footing.
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
    strength did not run to "absent", no constrained parameter ends on a bound: :func:`_form_does_not_fit`);
    a drift (or calibration gain) is larger than its tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
-   at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  A partial
-   explanation whose residual is consistent with noise (:func:`.fingerprints.null_check`) is not
-   extended.  The explanation of least BIC over every depth wins, then **backward elimination**
-   drops any effect whose removal (the rest refitted) does not raise the BIC.
+   at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  The baseline's
+   residual consistent with noise (:func:`.fingerprints.null_check`) ends the search (the answer is
+   ``none``); a partial explanation's is still extended, every candidate screened and judged by the
+   nested tests alone, since no cell is flagged (the omnibus test gates, the per-candidate tests,
+   with their few parameters, have the power: a second effect can hide below the omnibus threshold).
+   The explanation of least BIC over every depth wins, then **backward elimination** drops any effect
+   whose removal (the rest refitted) does not raise the BIC.
 3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
    more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
    on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
@@ -533,7 +536,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
         reasons.append(small)
     expl = _explained(prob, fp["cells"][fp["cells"]["flagged"]], f)
     ev["explained_fraction"] = expl
-    if expl["best"] < MIN_EXPLAINED:
+    if fp["flagged"] and expl["best"] < MIN_EXPLAINED:   # no cell flagged: the nested tests alone decide
         reasons.append(f"explains at most {expl['best']:.0%} of the excess chi2 of any flagged cell "
                        f"(needs {MIN_EXPLAINED:.0%})")
     return reasons, ev
@@ -546,13 +549,18 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
     r = prob.r(node.effects)
     fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects), prob.noise.dof)
     node.evidence.setdefault("fingerprint_after", {k: v for k, v in fp.items() if k != "cells"})
-    if fp["consistent_with_noise"]:
+    # The omnibus test gates the search: no discrepancy at the baseline, nothing to explain.  Once one is
+    # established, a residual the omnibus test calls noise may still hold an effect a nested test of
+    # one candidate (its own few parameters, Bonferroni over the pool) detects with far more power;
+    # then no cell is flagged, so no fingerprint says which candidates fit and every one is screened.
+    if fp["consistent_with_noise"] and not node.effects:
         return []
+    open_pool = bool(fp["consistent_with_noise"])
     pool = []
     for e in lib:
         if e.name in node.names:
             continue
-        ok, why = fpmod.compatible(e, fp)
+        ok, why = (True, "") if open_pool else fpmod.compatible(e, fp)
         if ok:
             pool.append(e)
         else:
