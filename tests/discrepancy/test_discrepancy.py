@@ -450,3 +450,27 @@ def test_a_seat_seen_on_the_floor_alone_can_still_be_named_the_seat():
     res = run(table, "ballast:51", Settings(n_bootstrap=3))
     assert res["effects"] == ["seat_cushion_mode"], res["verdict"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
+
+
+def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
+    """The independent reference car with a suspension seat (12 kg on mounts 0.12 x k5) and its rear
+    unsprung masses 12 % light, heave on three paths: the seat alone leaves a residual the omnibus test
+    calls noise, yet the nested test of the unsprung-mass drift (one parameter) sees it, so the search
+    goes on past that node and names both."""
+    import sys
+    from pathlib import Path
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import refcar
+    from refcar import car
+
+    effects = [car.Hidden("seat", "suspension_seat", {"mass_kg": 12.0, "stiffness_x_k5": 0.12, "damping_ratio": 0.15}),
+               car.Hidden("drift", "unsprung_mass", {"parameter": "unsprung_mass", "axle": "rear", "factor": 0.88})]
+    case = refcar.Case(effects=effects, kind="effect", occupant="human", modes=("heave",),
+                       paths={"heave": refcar.DEFAULT_PATHS["heave"]}, noise=0.02, with_phase=False,
+                       with_coherence=False, velocity_levels_mm_s=(80.0,), jitter=True,
+                       frequencies=refcar.FREQUENCIES, seed=23)
+    table = refcar.measured_table(case)
+    seat_only = run(table, "human", Settings(n_bootstrap=3, candidates=["seat_cushion_mode"]))
+    assert seat_only["effects"] == ["seat_cushion_mode"] and seat_only["final_fingerprint"]["consistent_with_noise"]
+    res = run(table, "human", Settings(n_bootstrap=3))
+    assert sorted(res["effects"]) == ["parameter:rear_unsprung_mass", "seat_cushion_mode"], res["verdict"]
