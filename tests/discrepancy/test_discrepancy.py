@@ -18,7 +18,9 @@ from pipeline.dynamics import Body, Connection, Point, assemble
 from pipeline.dynamics.paths import resolve_path
 from pipeline.dynamics.response import transmissibility
 
+from . import refcar
 from . import synthetic as S
+from .refcar import car
 
 FREQS = np.round(np.arange(1.0, 20.01, 0.5), 3)
 
@@ -409,12 +411,6 @@ def test_a_mis_calibrated_reference_is_named_a_measurement_artefact_not_the_vehi
     """The independent reference car measured with its pitch reference reading 8 % low (every pitch
     path over pad_pitch 8 % high, the negative control of tests/discrepancy/refcar): no vehicle effect
     is named; the pitch reference's gain is, as an artefact, with its value (0.926) inside its interval."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import refcar
-    from refcar import car
-
     case = refcar.Case(effects=[], kind="negative_control", occupant="ballast:51", modes=("heave", "pitch"),
                        paths={m: refcar.DEFAULT_PATHS[m] for m in ("heave", "pitch")}, noise=0.02,
                        with_phase=False, with_coherence=False, velocity_levels_mm_s=(40.0, 80.0), jitter=True,
@@ -434,12 +430,6 @@ def test_a_seat_seen_on_the_floor_alone_can_still_be_named_the_seat():
     The independent reference car with a 30 kg seat frame under the cushion (on mounts 0.5 x k5) and the
     51 kg ballast: the seat is named, not a powertrain and drifts (as it was when the body-only scope
     ruled the seat out), and the gap falls to noise."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import refcar
-    from refcar import car
-
     seat = car.Hidden("seat", "frame_under_cushion", {"mass_kg": 30.0, "stiffness_x_k5": 0.5, "damping_ratio": 0.1,
                                                       "gyration_pitch_m": 0.35, "gyration_roll_m": 0.4})
     case = refcar.Case(effects=[seat], kind="effect", occupant="ballast:51", modes=("heave",),
@@ -457,12 +447,6 @@ def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     unsprung masses 12 % light, heave on three paths: the seat alone leaves a residual the omnibus test
     calls noise, yet the nested test of the unsprung-mass drift (one parameter) sees it, so the search
     goes on past that node and names both."""
-    import sys
-    from pathlib import Path
-    sys.path.insert(0, str(Path(__file__).resolve().parent))
-    import refcar
-    from refcar import car
-
     effects = [car.Hidden("seat", "suspension_seat", {"mass_kg": 12.0, "stiffness_x_k5": 0.12, "damping_ratio": 0.15}),
                car.Hidden("drift", "unsprung_mass", {"parameter": "unsprung_mass", "axle": "rear", "factor": 0.88})]
     case = refcar.Case(effects=effects, kind="effect", occupant="human", modes=("heave",),
