@@ -84,7 +84,7 @@ Candidates (``candidate_library``):
   ``i w c / (1 + i w tau)`` (damping falls off above 1/(2 pi tau)).
 - ``parameter:<name>``: a nominal mass, stiffness, damping or inertia scaled by
   ``s`` (log scale, absent 1; plausible bounds ``PARAMETER_BOUNDS``: masses and
-  inertias 0.75..1.33, stiffness 0.4..2.5, damping 1/3..3), for both axles
+  inertias 0.67..1.5, stiffness 0.4..2.5, damping 1/3..3), for both axles
   (``parameter:damping``, ``parameter:tyre_stiffness`` (the hub-mode frequency),
   ``parameter:suspension_stiffness``) or one (``parameter:front_damping``, ...).
   The baseline's uncertain parameters (tyre stiffness: the printed 433/410 kN/m
@@ -306,10 +306,13 @@ PARAMETERS: dict[str, tuple] = {
     "lower_torso_stiffness": ("con", ("seat_lower_torso",), "k"),  # human occupant (k4 k5 / (k4 + k5))
     "lower_torso_damping": ("con", ("seat_lower_torso",), "c"),
 }
-# plausible scale bounds by kind: masses and inertias are weighed or computed (+-33 %); stiffness and
-# damping of rubber, tyres and dampers are uncertain by factors (the thesis: "damping values may not be
-# accurate enough"; realistic tyres are ~0.45-0.5 of the printed tyre stiffness)
-PARAMETER_BOUNDS = {"mass": (0.75, 4 / 3), "inertia_pitch": (0.75, 4 / 3), "inertia_roll": (0.75, 4 / 3),
+# plausible scale bounds by kind: masses and inertias are weighed or computed, x 2/3..3/2 (a full payload
+# of four occupants and luggage, ~400 kg, is a third of a small car's sprung mass, and an inertia estimated
+# from the body's shape can be off by more; the range must hold the true value with room, since a fit that
+# ends on a bound is taken as "this form does not fit": at 0.75..1.33 a pitch inertia 34 % high went
+# unnamed); stiffness and damping of rubber, tyres and dampers are uncertain by factors (the thesis:
+# "damping values may not be accurate enough"; realistic tyres are ~0.45-0.5 of the printed tyre stiffness)
+PARAMETER_BOUNDS = {"mass": (2 / 3, 1.5), "inertia_pitch": (2 / 3, 1.5), "inertia_roll": (2 / 3, 1.5),
                     "k": (0.4, 2.5), "c": (1 / 3, 3.0)}
 SEAT_PARAMETERS = {"cushion_stiffness", "cushion_damping", "lower_torso_stiffness", "lower_torso_damping"}
 

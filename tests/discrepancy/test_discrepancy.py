@@ -458,3 +458,25 @@ def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     assert seat_only["effects"] == ["seat_cushion_mode"] and seat_only["final_fingerprint"]["consistent_with_noise"]
     res = run(table, "human", Settings(n_bootstrap=3))
     assert sorted(res["effects"]) == ["parameter:rear_unsprung_mass", "seat_cushion_mode"], res["verdict"]
+
+
+def _heave_case(effects, occupant: str, noise: float, seed: int, modes=("heave",)) -> refcar.Case:
+    """A reference-car draw chosen by hand: the default paths of ``modes``, 80 mm/s, no phase."""
+    return refcar.Case(effects=effects, kind="effect", occupant=occupant, modes=modes,
+                       paths={m: refcar.DEFAULT_PATHS[m] for m in modes}, noise=noise, with_phase=False,
+                       with_coherence=False, velocity_levels_mm_s=(80.0,), jitter=True,
+                       frequencies=refcar.FREQUENCIES, seed=seed)
+
+
+def test_a_drift_beyond_a_third_of_a_mass_is_inside_the_candidates_range():
+    """The reference car with its pitch inertia 35 % high (the top of the suite's mass and inertia range),
+    all four modes: the drift's fit must end inside its plausible range to be named.  With the range at
+    0.75-1.33 it ended on the bound, was taken for "this form does not fit", and six other effects were
+    named instead."""
+    case = _heave_case([car.Hidden("drift", "pitch_inertia", {"parameter": "pitch_inertia", "axle": "both",
+                                                              "factor": 1.35})], "ballast:51", 0.02, 31,
+                       modes=("heave", "pitch", "roll", "pitch-roll"))
+    res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
+    assert res["effects"] == ["parameter:pitch_inertia"], res["verdict"]
+    assert res["final_parameters"][0]["value"] == pytest.approx(1.35, abs=0.03)
+
