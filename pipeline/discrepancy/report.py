@@ -181,6 +181,14 @@ def alternative_text(a: dict) -> str:
             f"{sep['difference_ln']:+.3f} in ln|H| there)")
 
 
+def explanation_text(a: dict) -> str:
+    """An alternative whole explanation (``alternative_explanations``): its effects, BIC, gap, separation."""
+    sep = a["separated_by"]
+    return (f"{' + '.join(a['effects'])}: dBIC {a['d_bic_behind']:+.1f}, gap {a['gap']:.2f} x noise; {sep['path']} "
+            f"in {sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
+            f"{sep['difference_ln']:+.3f} in ln|H| there)")
+
+
 def verdict_text(result: dict) -> str:
     bg, fg = result["baseline_gap"], result["final_gap"]
     lines = [f"discrepancy: {result['verdict']}",
@@ -193,6 +201,7 @@ def verdict_text(result: dict) -> str:
         lines.append(f"  step {i}: {s['effect']}{art} ({ps}); gap {s['gap_before']['gap']:.4f} -> "
                      f"{s['gap_after']['gap']:.4f}{' (partial)' if s.get('partial') else ''}")
         lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]
+    lines += [f"  or the explanation {explanation_text(a)}" for a in result.get("alternative_explanations", [])]
     td = result.get("friction_time_domain")
     if td:
         lines.append(f"  friction: models corrected by the time domain's first harmonic (largest correction "

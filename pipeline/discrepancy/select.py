@@ -24,6 +24,8 @@ one, not as the vehicle); they compete on the same footing.
    ``none``); a partial explanation's is still extended, every candidate screened and judged by the
    nested tests alone, since no cell is flagged (the omnibus test gates, the per-candidate tests,
    with their few parameters, have the power: a second effect can hide below the omnibus threshold).
+   The seat's and the powertrain's resonance forms, among the ``joint_top`` added to the baseline, are
+   refitted from every start point (:data:`FULL_STARTS_K`).
    The explanation of least BIC over every depth wins, then **backward elimination** drops any effect
    whose removal (the rest refitted) does not raise the BIC.
 3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
@@ -47,7 +49,9 @@ one, not as the vehicle); they compete on the same footing.
    runs under the settled one (``effects.json``: ``friction_time_domain``).
 4. **How sure**: per parameter whether it is identified (its interval against its plausible range);
    per effect the alternatives within ``AMBIGUITY_DBIC`` (indistinguishable on the data) with the
-   measurement that would separate them (:func:`separating_measurement`); a step after which the gap
+   measurement that would separate them (:func:`separating_measurement`); whole explanations of the
+   search within the same margin that are not the answer with one effect swapped, added or taken away
+   (:func:`_alternative_explanations`: one effect against two drifts, say); a step after which the gap
    stays above ``PARTIAL_RATIO`` x noise is partial, with where it remains.  The answer is ``none``
    when the baseline's residual is consistent with noise.
 """
@@ -80,7 +84,15 @@ IDENTIFIED_WIDTH = 0.5
 # (a BIC difference below 6 is not "strong" evidence: Kass & Raftery 1995, J. Am. Stat. Assoc. 90, 773).
 AMBIGUITY_DBIC = 6.0
 SCREEN_STARTS = 2   # a screen runs least squares from the 2 best of a candidate's start points
+# ... but a candidate of this many parameters or more (a seat's or a powertrain's resonance: one local
+# minimum of chi2 per placement of the resonance against the data's peaks) added to the baseline is
+# refitted from every start point when it is among the joint_top: from the 2 best by their first chi2,
+# a seat's fit can end 60 in chi2 above its best, and the explanation built on it 80 above the truth's.
+# Deeper in the search the joint refit starts at the screen, as for every candidate: there a lower chi2
+# at one node can lead the search into a worse explanation (the small simulated study's test).
+FULL_STARTS_K = 4
 MAX_ALTERNATIVE_REFITS = 4   # per step: the closest screened candidates refitted to test them as alternatives
+MAX_ALTERNATIVE_EXPLANATIONS = 3   # whole explanations within AMBIGUITY_DBIC stated besides the chosen one
 MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by more forward search)
 PARTIAL_RATIO = 2.0   # an explanation after which the gap stays above this many times the noise is partial
 AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
@@ -399,13 +411,28 @@ def _form_does_not_fit(e: Effect, mine: list[dict]) -> list[str]:
     if strong and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong):
         out.append("this form does not fit: its strength ran to 'absent' (" +
                    ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
+    return out + _on_bound(e, mine)
+
+
+def _on_bound(e: Effect, mine: list[dict]) -> list[str]:
+    """The reason a fitted form is bent: a parameter the data constrain ended on a bound of its range."""
+    z_absent = _to_z(e, e.absent)
     bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
             and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
-    if bent:
-        out.append("this form does not fit: " + ", ".join(
-            f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-{p['bounds'][1]:.4g})"
-            for p in bent))
-    return out
+    return ["this form does not fit: " + ", ".join(
+        f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-{p['bounds'][1]:.4g})"
+        for p in bent)] if bent else []
+
+
+def _at_far_bound(e: Effect, mine: list[dict]) -> list[str]:
+    """The reason a fitted effect is implausible: its strength ran to the bound far from "absent"."""
+    strong = [p for p in mine if p["strength"]]
+    at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 1 - AT_BOUND_Z
+              or p["absent"] == p["bounds"][1] and p["z"] < AT_BOUND_Z]
+    if e.log[0] is True and strong and (strong[0]["z"] > 1 - AT_BOUND_Z or strong[0]["z"] < AT_BOUND_Z):
+        at_far = strong
+    return ["implausible: strength parameter at its far bound " +
+            ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far)] if at_far else []
 
 
 def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequence[float] = (80.0,)) -> dict:
@@ -523,14 +550,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     strong = [p for p in mine if p["strength"]]
     if not [p for p in strong if not (p["low"] <= p["absent"] <= p["high"])]:
         reasons.append("95% interval of the strength parameter includes 'absent'")
-    at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 1 - AT_BOUND_Z
-              or p["absent"] == p["bounds"][1] and p["z"] < AT_BOUND_Z]
-    if e.log[0] is True and strong and (strong[0]["z"] > 1 - AT_BOUND_Z or strong[0]["z"] < AT_BOUND_Z):
-        at_far = strong
-    if at_far:
-        reasons.append("implausible: strength parameter at its far bound " +
-                       ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far))
-    reasons += _form_does_not_fit(e, mine)
+    reasons += _at_far_bound(e, mine) + _form_does_not_fit(e, mine)
     small = _within_tolerance(e, f.values(e.name))
     if small:
         reasons.append(small)
@@ -580,6 +600,9 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
         if node.effects:   # jointly: the model so far free, warm-started (kept at the screen if that was better)
             fj = fit(prob, node.effects, e, max_nfev=settings.max_nfev, starts=[f.values(e.name)])
             f = fj if fj.chi2 <= f.chi2 else _as_fit(prob, f.effects)
+        elif e.k >= FULL_STARTS_K:   # a resonance form on its own: from every one of its start points
+            fj = fit(prob, [], e, max_nfev=settings.max_nfev)
+            f = fj if fj.chi2 <= f.chi2 else f
         reasons, ev = _plausible(prob, node, e, f, fp, len(pool))
         if reasons:
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name,
@@ -768,23 +791,72 @@ def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) 
     return out
 
 
+def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
+    """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
+    excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
+    iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
+    ok = (any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv)
+          and not _form_does_not_fit(a, iv) and not _at_far_bound(a, iv)
+          and not _within_tolerance(a, node.fit.values(a.name)))
+    return ok, iv
+
+
+def _levels(prob: Problem) -> list[float]:
+    """The table's amplitude levels (mm/s), at which the separating measurement is predicted."""
+    return sorted({float(x[:-4]) for x in prob.d["amp"].unique()})
+
+
 def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[dict]:
     """Other candidates that explain what ``e`` explains as well (:func:`_swaps` within
     :data:`AMBIGUITY_DBIC` of the explanation's BIC), their own strength established and their form
-    fitting; with each, its gap and the measurement that would separate it from ``e``."""
+    fitting (:func:`_stands`); with each, its gap and the measurement that would separate it from ``e``."""
     out = []
-    levels = sorted({float(x[:-4]) for x in prob.d["amp"].unique()})
     for behind, a, node in _swaps(prob, best, e, settings, lib):
         if behind > AMBIGUITY_DBIC:
             continue
-        iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
-        if not any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv) or \
-                _form_does_not_fit(a, iv) or _within_tolerance(a, node.fit.values(a.name)):
+        ok, iv = _stands(prob, node, a)
+        if not ok:
             continue
         out.append({"effect": a.name, "kind": kind(a), "d_bic_behind": float(behind),
                     "gap": gap_summary(prob.d, prob.r(node.effects), prob.sigma)["ratio"], "parameters": iv,
-                    "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, levels)})
+                    "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, _levels(prob))})
     return out
+
+
+def _alternative_explanations(prob: Problem, best: Node, kept: list) -> list[dict]:
+    """Whole explanations of the search other than the chosen one whose BIC is within
+    :data:`AMBIGUITY_DBIC` of its BIC, and that are not the chosen one with effects added or taken away,
+    nor with one effect swapped (a step's alternatives say that): on one heave path a powertrain alone
+    and a sprung-mass drift with a tyre-stiffness drift can predict the same.  Each of their effects
+    stands at their fit (:func:`_stands`); each with its gap and the measurement that would separate
+    it from the chosen one.  At most :data:`MAX_ALTERNATIVE_EXPLANATIONS`, closest first."""
+    lnN = math.log(prob.N)
+    out, seen = [], set()
+    for n in sorted(kept, key=lambda n: abs(n.bic(lnN) - best.bic(lnN))):
+        names = n.names
+        d = n.bic(lnN) - best.bic(lnN)
+        if abs(d) > AMBIGUITY_DBIC or len(out) >= MAX_ALTERNATIVE_EXPLANATIONS:
+            break
+        if (n.fit is None or not names or names in seen or names <= best.names or names >= best.names
+                or (len(names) == len(best.names) and len(names - best.names) == 1)):
+            continue
+        seen.add(names)
+        stands = [_stands(prob, n, e) for e, _ in n.effects]
+        if not all(ok for ok, _ in stands):
+            continue
+        out.append({"effects": [e.name for e, _ in n.effects], "kinds": [kind(e) for e, _ in n.effects],
+                    "d_bic_behind": float(d), "k": n.k,
+                    "gap": gap_summary(prob.d, prob.r(n.effects), prob.sigma)["ratio"],
+                    "parameters": [p for _, iv in stands for p in iv],
+                    "separated_by": separating_measurement(prob.ctx, best.effects, n.effects, _levels(prob))})
+    return out
+
+
+def explanation_phrase(alt: dict) -> str:
+    """An alternative explanation as the verdict says it."""
+    sep = alt["separated_by"]
+    return (f"or, as well on these data (dBIC {alt['d_bic_behind']:+.1f}): " + " + ".join(alt["effects"]) +
+            f" ({sep['path']} in {sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them)")
 
 
 def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, normalised: bool = False,
@@ -831,16 +903,19 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
             log(f"accepted {e.name}")
     named = [s["effect"] for s in steps]
     said = [step_phrase(s) for s in steps]
+    other = _alternative_explanations(prob, best, kept) if accepted else []
+    said_all = " + ".join(said) + "".join("; " + explanation_phrase(a) for a in other)
     if final_fp["consistent_with_noise"]:
-        verdict = " + ".join(said) if said else "none"
+        verdict = said_all if said else "none"
     else:
         where = ", ".join(final_fp["flagged"][:6]) or "no single (path, band) cell: the overall chi2"
-        verdict = (" + ".join(said) + "; " if said else "") + f"unexplained discrepancy at {where}"
+        verdict = (said_all + "; " if said else "") + f"unexplained discrepancy at {where}"
     explored = [{"effects": sorted(n.names), "chi2": n.chi2, "bic": n.bic(lnN), "k": n.k} for n in kept[:12]]
     return {"verdict": verdict, "effects": named,
             "structural_effects": [e.name for e, _ in order if kind(e) == "structural"],
             "artefacts": [e.name for e, _ in order if kind(e) == "artefact"],
-            "baseline_gap": baseline_gap, "steps": steps, "rejected": rejected, "explored": explored,
+            "baseline_gap": baseline_gap, "steps": steps, "alternative_explanations": other,
+            "rejected": rejected, "explored": explored,
             "criterion": {"name": "BIC", "n_points": prob.N, "bic_final": best.bic(lnN),
                           "bic_baseline": _refit(prob, [], settings).bic(lnN),
                           "free_parameters": best.k, "beam": settings.beam},

@@ -660,7 +660,7 @@ def discrepancy_figures(reports_dir: Path, doc: dict | None) -> dict[str, str]:
 def discrepancy_section(reports_dir: Path, skip: tuple[str, ...] = ()) -> list[str]:
     """The HTML parts of the discrepancy section from ``reports/discrepancy/effects.json`` ([] if absent);
     ``skip``: figure file names shown elsewhere (in the Findings)."""
-    from pipeline.discrepancy.report import alternative_text, parameter_text
+    from pipeline.discrepancy.report import alternative_text, explanation_text, parameter_text
 
     path = Path(reports_dir) / EFFECTS
     if not path.exists():
@@ -683,6 +683,8 @@ def discrepancy_section(reports_dir: Path, skip: tuple[str, ...] = ()) -> list[s
                                                      f"{noise['level']:.4f}"),
                       ("gap, baseline", f"{bg['gap']:.4f} ({bg['ratio']:.1f} x noise)"),
                       ("gap, final", f"{fg['gap']:.4f} ({fg['ratio']:.1f} x noise)"),
+                      ("indistinguishable explanations", "; ".join(
+                          explanation_text(a) for a in doc.get("alternative_explanations", [])) or "none"),
                       ("points", doc.get("n_points")), ("runtime (s)", f"{doc.get('runtime_s', 0):.0f}")],
                      id_prefix="discrepancy")]
     rows = []

@@ -7,7 +7,8 @@ the workflow's answer is
 
 - ``exact`` when every hidden effect is named (one name of its family at least) and nothing else is;
 - ``alternative`` when not exact, but every hidden effect is named or among the alternatives a step
-  states as indistinguishable;
+  states as indistinguishable (and nothing else is named), or one of the whole explanations the answer
+  states as indistinguishable (``alternative_explanations``) is the exact set;
 - ``wrong`` when something else is named, ``missed`` when nothing is named for a hidden effect and
   the residual is called noise, ``unexplained`` when nothing is named but a discrepancy is said to remain.
 
@@ -78,7 +79,8 @@ def artefact_names(case) -> set[str]:
     return out
 
 
-def judge(case, named: list[str], alternatives: list[str], consistent: bool) -> str:
+def judge(case, named: list[str], alternatives: list[str], consistent: bool,
+          explanations: tuple[list[str], ...] = ()) -> str:
     """``exact`` | ``alternative`` | ``wrong`` | ``missed`` | ``unexplained`` (see the module doc);
     nulls and negative controls: ``none`` | ``unexplained`` | ``named``, and for negative controls
     ``artefact`` when every name is one of the case's own artefacts (:func:`artefact_names`, derived
@@ -95,6 +97,8 @@ def judge(case, named: list[str], alternatives: list[str], consistent: bool) -> 
         return "exact"
     if all(h or (f & set(alternatives)) for h, f in zip(hit, fams)) and not extra:
         return "alternative"
+    if any(judge(case, list(x), [], True) == "exact" for x in explanations):
+        return "alternative"
     if named_set:
         return "wrong"
     return "missed" if consistent else "unexplained"
@@ -110,13 +114,15 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
     try:
         res = run(table, case.occupant, Settings(n_bootstrap=n_bootstrap, seed=case.seed % 1000))
     except Exception as e:  # counted, never hidden: the matrix has an 'error' column
-        return {**out, "outcome": "error", "named": [], "alternatives": [], "verdict": f"error: {e!r}",
+        return {**out, "outcome": "error", "named": [], "alternatives": [], "explanations": [],
+                "verdict": f"error: {e!r}",
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "run_s": time.perf_counter() - t1}
     alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
+    expl = [list(a["effects"]) for a in res["alternative_explanations"]]
     consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
-    return {**out, "outcome": judge(case, res["effects"], alts, consistent),
+    return {**out, "outcome": judge(case, res["effects"], alts, consistent, tuple(expl)),
             "named": list(res["effects"]),
-            "alternatives": alts, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
+            "alternatives": alts, "explanations": expl, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],
             "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
             "run_s": time.perf_counter() - t1}

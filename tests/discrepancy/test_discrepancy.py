@@ -480,3 +480,40 @@ def test_a_drift_beyond_a_third_of_a_mass_is_inside_the_candidates_range():
     assert res["effects"] == ["parameter:pitch_inertia"], res["verdict"]
     assert res["final_parameters"][0]["value"] == pytest.approx(1.35, abs=0.03)
 
+
+def test_a_resonance_added_to_the_baseline_is_fitted_from_every_start():
+    """The rear tyres 60 % stiff and a 16 kg seat mass carrying the buttocks on soft mounts (0.28 x k5),
+    heave on three paths at 20, 40 and 80 mm/s, 4.3 % noise.  With the seat fitted from the two best of
+    its start points only (FULL_STARTS_K off), a front damper drift is named as well."""
+    effects = [car.Hidden("drift", "tyre_stiffness", {"parameter": "tyre_stiffness", "axle": "rear", "factor": 1.6}),
+               car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": 16.0, "stiffness_x_k5": 0.28, "damping_ratio": 0.08})]
+    case = replace(_heave_case(effects, "human", 0.043, 32), velocity_levels_mm_s=(20.0, 40.0, 80.0))
+    res = run(refcar.measured_table(case), "human", Settings(n_bootstrap=3))
+    assert sorted(res["effects"]) == ["parameter:rear_tyre_stiffness", "seat_cushion_mode"], res["verdict"]
+    assert res["final_gap"]["ratio"] < 1.5
+
+
+def test_a_whole_explanation_as_good_as_the_answer_is_stated_with_what_would_separate_them():
+    """An 80 kg single-mount powertrain at 16 Hz, heave on three paths, 3 % noise: on one mode a drift of
+    the sprung mass and a drift of the roll inertia fit it as well, and the search's least BIC is theirs.
+    The answer must then say that the powertrain alone is as good on these data (a whole explanation
+    within the BIC margin), with its gap and the measurement that would separate the two; and never
+    state as a whole-explanation alternative the answer with an effect added, taken away or swapped."""
+    from pipeline.discrepancy.report import verdict_text
+    from pipeline.discrepancy.select import AMBIGUITY_DBIC
+
+    pt = car.Hidden("powertrain", "single_mount", {"mass_kg": 80.0, "bounce_hz": 16.0, "damping_ratio": 0.25, "x_m": 0.85})
+    res = run(refcar.measured_table(_heave_case([pt], "ballast:51", 0.03, 43)), "ballast:51", Settings(n_bootstrap=3))
+    named = set(res["effects"])
+    alts = res["alternative_explanations"]
+    if named != {"powertrain_mode"}:
+        assert ["powertrain_mode"] in [a["effects"] for a in alts], res["verdict"]
+    assert alts, res["verdict"]
+    for a in alts:
+        other = set(a["effects"])
+        assert abs(a["d_bic_behind"]) <= AMBIGUITY_DBIC
+        assert not (other <= named or other >= named)
+        assert not (len(other) == len(named) and len(other - named) == 1)
+        # where they differ most, over every path of the rig (here a pitch test would tell them apart)
+        assert a["gap"] > 0 and abs(a["separated_by"]["difference_ln"]) > 0
+        assert " + ".join(a["effects"]) in res["verdict"] and " + ".join(a["effects"]) in verdict_text(res)

@@ -34,3 +34,17 @@ def test_a_negative_control_is_judged_by_its_own_artefact():
     bump = _negative(car.Hidden("artefact", "bump", {"mode": "heave", "path": "seat/pad", "height": 0.25,
                                                      "centre_hz": 5.0, "width_hz": 0.4}), heave3)
     assert artefact_names(bump) == set() and judge(bump, ["path_gain:heave:seat/pad"], [], True) == "named"
+
+
+def test_an_effect_draw_is_an_alternative_when_a_stated_whole_explanation_is_its_truth():
+    pt = car.Hidden("powertrain", "single_mount", {"mass_kg": 80.0, "bounce_hz": 16.0, "damping_ratio": 0.25,
+                                                  "x_m": 0.85})
+    case = refcar.Case(effects=[pt], kind="effect", occupant="ballast:51", modes=("heave",),
+                       paths={"heave": ("floor/pad",)}, noise=0.03, with_phase=False, with_coherence=False,
+                       velocity_levels_mm_s=(80.0,), jitter=False, frequencies=refcar.FREQUENCIES, seed=1)
+    drifts = ["parameter:sprung_mass", "parameter:rear_tyre_stiffness"]
+    assert judge(case, drifts, [], True) == "wrong"
+    assert judge(case, drifts, [], True, (["powertrain_mode"],)) == "alternative"
+    # a stated explanation that is not the exact set (the truth and more) does not count
+    assert judge(case, drifts, [], True, (["powertrain_mode", "parameter:sprung_mass"],)) == "wrong"
+    assert judge(case, ["powertrain_mode"], [], True, (drifts,)) == "exact"
