@@ -26,6 +26,7 @@ import pandas as pd
 
 from . import fingerprints as fpmod
 from .candidates import ARTEFACT_NOTE
+from .select import separation_phrase
 
 
 def _clean(o):
@@ -174,19 +175,19 @@ def parameter_text(p: dict) -> str:
 
 def alternative_text(a: dict) -> str:
     """An indistinguishable alternative: its BIC behind, its gap, and the measurement that separates it."""
-    sep = a["separated_by"]
     art = ARTEFACT_NOTE if a.get("kind") == "artefact" else ""
-    return (f"{a['effect']}{art}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {sep['path']} in "
-            f"{sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
-            f"{sep['difference_ln']:+.3f} in ln|H| there)")
+    return f"{a['effect']}{art}: dBIC +{a['d_bic_behind']:.1f}, gap {a['gap']:.2f} x noise; {_separated(a)}"
 
 
 def explanation_text(a: dict) -> str:
     """An alternative whole explanation (``alternative_explanations``): its effects, BIC, gap, separation."""
+    return f"{' + '.join(a['effects'])}: dBIC {a['d_bic_behind']:+.1f}, gap {a['gap']:.2f} x noise; {_separated(a)}"
+
+
+def _separated(a: dict) -> str:
+    """The measurement that separates an alternative from the answer, and by how much they differ there."""
     sep = a["separated_by"]
-    return (f"{' + '.join(a['effects'])}: dBIC {a['d_bic_behind']:+.1f}, gap {a['gap']:.2f} x noise; {sep['path']} "
-            f"in {sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them (they differ by "
-            f"{sep['difference_ln']:+.3f} in ln|H| there)")
+    return f"{separation_phrase(sep)} (they differ by {sep['difference_ln']:+.3f} in ln|H| there)"
 
 
 def verdict_text(result: dict) -> str:

@@ -424,6 +424,11 @@ def _on_bound(e: Effect, mine: list[dict]) -> list[str]:
         for p in bent)] if bent else []
 
 
+def _strength_established(mine: list[dict]) -> bool:
+    """Whether the 95 % interval of at least one strength parameter excludes "absent"."""
+    return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
+
+
 def _at_far_bound(e: Effect, mine: list[dict]) -> list[str]:
     """The reason a fitted effect is implausible: its strength ran to the bound far from "absent"."""
     strong = [p for p in mine if p["strength"]]
@@ -475,6 +480,11 @@ def _as_fit(prob: Problem, accepted) -> Fit:
     return fit(prob, accepted, None, max_nfev=1)
 
 
+def separation_phrase(sep: dict) -> str:
+    """Where two explanations differ most (:func:`separating_measurement`), as the verdict says it."""
+    return f"{sep['path']} in {sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them"
+
+
 def step_phrase(step: dict) -> str:
     """One step as the verdict says it: the effect, or "A or B (indistinguishable ...)" with the measurement
     that would separate them, the parameters the data do not pin down, and "partial" with where the gap stays."""
@@ -486,8 +496,7 @@ def step_phrase(step: dict) -> str:
         sep = alts[0]["separated_by"]
         mark = lambda a: a["effect"] + (" [a measurement artefact]" if a.get("kind") == "artefact" else "")  # noqa: E731
         text = (" or ".join([text] + [mark(a) for a in alts]) +
-                f" (indistinguishable on these data, dBIC <= {AMBIGUITY_DBIC:g}; {sep['path']} in {sep['mode']} "
-                f"near {sep['frequency_hz']:.4g} Hz would separate them)")
+                f" (indistinguishable on these data, dBIC <= {AMBIGUITY_DBIC:g}; {separation_phrase(sep)})")
     if step.get("not_identified"):
         text += " [not identified: " + ", ".join(
             f"{p['name']} {p['low']:.3g}-{p['high']:.3g} of {p['bounds'][0]:.3g}-{p['bounds'][1]:.3g} {p['unit']}"
@@ -547,8 +556,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     if d_chi2 <= analytic:
         reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
-    strong = [p for p in mine if p["strength"]]
-    if not [p for p in strong if not (p["low"] <= p["absent"] <= p["high"])]:
+    if not _strength_established(mine):
         reasons.append("95% interval of the strength parameter includes 'absent'")
     reasons += _at_far_bound(e, mine) + _form_does_not_fit(e, mine)
     small = _within_tolerance(e, f.values(e.name))
@@ -795,8 +803,7 @@ def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
     """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
     excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
     iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
-    ok = (any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in iv)
-          and not _form_does_not_fit(a, iv) and not _at_far_bound(a, iv)
+    ok = (_strength_established(iv) and not _form_does_not_fit(a, iv) and not _at_far_bound(a, iv)
           and not _within_tolerance(a, node.fit.values(a.name)))
     return ok, iv
 
@@ -810,7 +817,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
     """Other candidates that explain what ``e`` explains as well (:func:`_swaps` within
     :data:`AMBIGUITY_DBIC` of the explanation's BIC), their own strength established and their form
     fitting (:func:`_stands`); with each, its gap and the measurement that would separate it from ``e``."""
-    out = []
+    out, levels = [], _levels(prob)
     for behind, a, node in _swaps(prob, best, e, settings, lib):
         if behind > AMBIGUITY_DBIC:
             continue
@@ -819,7 +826,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
             continue
         out.append({"effect": a.name, "kind": kind(a), "d_bic_behind": float(behind),
                     "gap": gap_summary(prob.d, prob.r(node.effects), prob.sigma)["ratio"], "parameters": iv,
-                    "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, _levels(prob))})
+                    "separated_by": separating_measurement(prob.ctx, best.effects, node.effects, levels)})
     return out
 
 
@@ -830,7 +837,7 @@ def _alternative_explanations(prob: Problem, best: Node, kept: list) -> list[dic
     and a sprung-mass drift with a tyre-stiffness drift can predict the same.  Each of their effects
     stands at their fit (:func:`_stands`); each with its gap and the measurement that would separate
     it from the chosen one.  At most :data:`MAX_ALTERNATIVE_EXPLANATIONS`, closest first."""
-    lnN = math.log(prob.N)
+    lnN, levels = math.log(prob.N), _levels(prob)
     out, seen = [], set()
     for n in sorted(kept, key=lambda n: abs(n.bic(lnN) - best.bic(lnN))):
         names = n.names
@@ -848,7 +855,7 @@ def _alternative_explanations(prob: Problem, best: Node, kept: list) -> list[dic
                     "d_bic_behind": float(d), "k": n.k,
                     "gap": gap_summary(prob.d, prob.r(n.effects), prob.sigma)["ratio"],
                     "parameters": [p for _, iv in stands for p in iv],
-                    "separated_by": separating_measurement(prob.ctx, best.effects, n.effects, _levels(prob))})
+                    "separated_by": separating_measurement(prob.ctx, best.effects, n.effects, levels)})
     return out
 
 
@@ -856,7 +863,7 @@ def explanation_phrase(alt: dict) -> str:
     """An alternative explanation as the verdict says it."""
     sep = alt["separated_by"]
     return (f"or, as well on these data (dBIC {alt['d_bic_behind']:+.1f}): " + " + ".join(alt["effects"]) +
-            f" ({sep['path']} in {sep['mode']} near {sep['frequency_hz']:.4g} Hz would separate them)")
+            f" ({separation_phrase(sep)})")
 
 
 def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, normalised: bool = False,
