@@ -17,8 +17,9 @@ Integration (:func:`jenkins_time_response`)
 --------------------------------------------
 The system is linear in the pads and in the element forces: one state-space model with both as
 inputs (the model's own, :mod:`pipeline.dynamics.response`), discretised exactly (matrix
-exponential) for pads on the cubic spline through their samples (as
-:func:`pipeline.dynamics.time_response` with ``hold='cubic'``) and forces linear over each step
+exponential) for pads on a cubic over each step (the spline through their samples, as
+:func:`pipeline.dynamics.time_response` with ``hold='cubic'``; for :func:`jenkins_sine_response`'s
+sines, the Hermite cubic of their closed form) and forces linear over each step
 (first-order hold), advanced step by step for a batch of runs at once.  At each step the return mapping of
 elastoplasticity gives the new force from the extension increment,
 ``f1 = clip(f0 + k (e1 - e0), -F, F)``; ``e1`` itself depends on ``f1`` through the force
@@ -169,7 +170,76 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
     if not np.all(np.isfinite(u)):
         raise ValueError("pad displacements contain NaN or infinite values")
     B, n, _ = u.shape
+    res = _integrate(asm, _SplinePads(u, 1.0 / float(fs)), B, n, fs, elements, outputs, kind, tol_n, max_iterations)
+    return _unbatch(res) if single else res
+
+
+class _SplinePads:
+    """The pads' terms for :func:`_integrate` from samples (B, n, m): on each step the not-a-knot
+    cubic spline through them, and at each sample the spline's value, slope and curvature."""
+
+    def __init__(self, u: np.ndarray, h: float):
+        n = u.shape[1]
+        self.u_t = u.transpose(1, 0, 2)               # (n, B, m)
+        c = CubicSpline(np.arange(n) * h, self.u_t, axis=0).c   # (4, n-1, B, m): c0 tau^3 + c1 tau^2 + c2 tau + c3
+        self.c = c
+        self.d1 = np.concatenate([c[2], c[2][-1:] + 2 * c[1][-1:] * h + 3 * c[0][-1:] * h * h])
+        self.d2 = np.concatenate([2 * c[1], 2 * c[1][-1:] + 6 * c[0][-1:] * h])
+
+    def steps(self, j0: int, j1: int) -> np.ndarray:
+        """(j1 - j0, B, 4m): the pads' value and first three derivatives at the start of steps j0..j1-1,
+        the cubic they follow over each step."""
+        c = self.c
+        return np.concatenate([c[3][j0:j1], c[2][j0:j1], 2 * c[1][j0:j1], 6 * c[0][j0:j1]], axis=2)
+
+    def samples(self, rows: slice) -> tuple:
+        """The pads' displacement, velocity and acceleration (each (len, B, m)) at the samples ``rows``."""
+        return self.u_t[rows], self.d1[rows], self.d2[rows]
+
+
+class _SinePads:
+    """The pads' terms for :func:`_integrate` for steady sines faded in: run ``b`` drives the pads with
+    ``env(t) Re(P[b] exp(i w[b] t))``, ``env`` a raised cosine over ``ramp_s`` then 1.  Known in closed
+    form, so on each step the pads follow the cubic Hermite interpolant of their exact values and slopes
+    at its ends (error ``h^4 max|d4u/dt4| / 384``: 7e-7 of the amplitude at 20 Hz and 1 kHz, below the
+    spline's through the samples), and at each sample their exact velocity and acceleration; the
+    samples are computed a block at a time, never all held."""
+
+    def __init__(self, P: np.ndarray, w: np.ndarray, h: float, ramp_s: float):
+        self.P, self.w, self.h, self.ramp = P, w, h, ramp_s
+
+    def _derivatives(self, j0: int, j1: int, order: int) -> list:
+        """[u, u', .., u^(order)] (each (j1 - j0, B, m), order <= 2) at samples j0..j1-1 (Leibniz on
+        env x sine)."""
+        t = np.arange(j0, j1) * self.h
+        e = np.exp(1j * self.w[None, :] * t[:, None])[:, :, None] * self.P[None]      # (n, B, m)
+        sines = [np.real(e * (1j * self.w[None, :, None]) ** q) for q in range(order + 1)]
+        a = math.pi / self.ramp
+        on = t < self.ramp
+        x = a * np.minimum(t, self.ramp)
+        env = [np.where(on, 0.5 * (1 - np.cos(x)), 1.0), np.where(on, 0.5 * a * np.sin(x), 0.0),
+               np.where(on, 0.5 * a * a * np.cos(x), 0.0)][:order + 1]
+        binom = ((1,), (1, 1), (1, 2, 1))
+        return [sum(binom[q][i] * env[i][:, None, None] * sines[q - i] for i in range(q + 1)) for q in range(order + 1)]
+
+    def steps(self, j0: int, j1: int) -> np.ndarray:
+        u, v = self._derivatives(j0, j1 + 1, 1)
+        u0, u1, v0, v1 = u[:-1], u[1:], v[:-1], v[1:]
+        h = self.h
+        c1 = (3 * (u1 - u0) / h - 2 * v0 - v1) / h       # the Hermite cubic u0 + v0 tau + c1 tau^2 + c0 tau^3
+        c0 = (v0 + v1 - 2 * (u1 - u0) / h) / (h * h)
+        return np.concatenate([u0, v0, 2 * c1, 6 * c0], axis=2)
+
+    def samples(self, rows: slice) -> tuple:
+        return tuple(self._derivatives(rows.start, rows.stop, 2))
+
+
+def _integrate(asm: Assembled, pads, B: int, n: int, fs: float, elements: Sequence[JenkinsElement],
+               outputs: Sequence[str], kind: str, tol_n: float, max_iterations: int) -> FrictionResponse:
+    """The integration of :func:`jenkins_time_response` (see the module doc) for ``B`` runs of ``n``
+    samples, the pads' terms from ``pads`` (:class:`_SplinePads` or :class:`_SinePads`)."""
     names = list(outputs)
+    m = len(asm.inputs)
     p = len(elements)
     G = element_gradients(asm, elements)
     F = np.array([float(e.slip_force_n) for e in elements])
@@ -177,7 +247,7 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
     h = 1.0 / float(fs)
 
     # One state space for the pads and the element forces (-G^T f) as inputs: the pads on a cubic
-    # (their spline's derivatives at each step's start), the forces on a linear hold.
+    # over each step (its value and derivatives at the step's start), the forces on a linear hold.
     zero_f = np.zeros(p)
     both = {o: replace(om, nu0=np.concatenate([om.nu0, zero_f]), nu1=np.concatenate([om.nu1, zero_f]))
             for o, om in asm.outputs.items() if o in names}
@@ -202,14 +272,10 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
     DuT, DvT, DwT, DfT = (osys["Du"][:, :m].T, osys["Dv"][:, :m].T, osys["Dw"][:, :m].T,
                           osys["Du"][:, m:].T)
 
-    t = np.arange(n) * h
-    u_t = u.transpose(1, 0, 2)                        # (n, B, m)
-    c = CubicSpline(t, u_t, axis=0).c                 # (4, n-1, B, m): u = c0 tau^3 + c1 tau^2 + c2 tau + c3
-    d1 = np.concatenate([c[2], c[2][-1:] + 2 * c[1][-1:] * h + 3 * c[0][-1:] * h * h])
-    d2 = np.concatenate([2 * c[1], 2 * c[1][-1:] + 6 * c[0][-1:] * h])
     s = np.zeros((B, Ne))
-    if np.any(u[:, 0]):                               # static equilibrium with the first sample
-        s = np.linalg.lstsq(osys["A"], -(osys["Bu"][:, :m] @ u[:, 0].T), rcond=None)[0].T
+    u0 = pads.samples(slice(0, 1))[0][0]              # (B, m)
+    if np.any(u0):                                    # static equilibrium with the first sample
+        s = np.linalg.lstsq(osys["A"], -(osys["Bu"][:, :m] @ u0.T), rcond=None)[0].T
     Y = np.empty((n, B, len(names)))
     Fo = np.zeros((n, B, p))
     E = np.zeros((n, B, p))
@@ -223,9 +289,7 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
     start = 0
     for j0 in range(0, n - 1, BLOCK):
         j1 = min(j0 + BLOCK, n - 1)
-        # the pads' share of the steps j -> j + 1 for j in j0 .. j1 - 1
-        D = np.concatenate([c[3][j0:j1], c[2][j0:j1], 2 * c[1][j0:j1], 6 * c[0][j0:j1]], axis=2)
-        drive = D @ Gpad                              # (steps, B, Ne)
+        drive = pads.steps(j0, j1) @ Gpad             # the pads' share of the steps j -> j + 1, (steps, B, Ne)
         for j in range(j0, j1):
             pred = s @ PhiT + drive[j - j0]
             if friction:
@@ -253,13 +317,12 @@ def jenkins_time_response(asm: Assembled, pad_displacements, fs: float, elements
             block[j + 1 - start] = s
         # outputs of the samples start .. j1 from their states and the inputs there
         rows = slice(start, j1 + 1)
-        Y[rows] = (block[:j1 + 1 - start] @ CyT + u_t[rows] @ DuT + d1[rows] @ DvT + d2[rows] @ DwT
-                   + Fo[rows] @ DfT)
+        uu, vv, aa = pads.samples(rows)
+        Y[rows] = block[:j1 + 1 - start] @ CyT + uu @ DuT + vv @ DvT + aa @ DwT + Fo[rows] @ DfT
         block[0] = s
         start = j1
     out = {o: Y[:, :, i].T.copy() for i, o in enumerate(names)}
-    res = FrictionResponse(out, Fo.transpose(1, 0, 2).copy(), E.transpose(1, 0, 2).copy(), worst)
-    return _unbatch(res) if single else res
+    return FrictionResponse(out, Fo.transpose(1, 0, 2).copy(), E.transpose(1, 0, 2).copy(), worst)
 
 
 def jenkins_sine_response(asm: Assembled, elements: Sequence[JenkinsElement], patterns, f_hz, outputs: Sequence[str],
@@ -269,7 +332,8 @@ def jenkins_sine_response(asm: Assembled, elements: Sequence[JenkinsElement], pa
 
     Run ``b`` drives the pads with ``Re(patterns[b] exp(i 2 pi f_hz[b] t))`` (``patterns`` (B, m)
     complex, m; ``f_hz`` (B,) Hz) faded in over ``ramp_s`` (raised cosine), all runs in one batch
-    of :func:`jenkins_time_response` at the step ``1 / fs``.  After the ramp and ``settle_s`` the
+    integrated as :func:`jenkins_time_response` does at the step ``1 / fs``, the pads' motion taken
+    in closed form rather than from samples.  After the ramp and ``settle_s`` the
     fundamental of each output is taken by least squares over the last ``max(window_s, 2 periods)``
     against an offset and harmonics 1, 3, 5, 7 (a friction loop is odd: its even harmonics
     vanish), which needs no whole number of samples per period.  Returns name -> (B,) complex
@@ -282,17 +346,19 @@ def jenkins_sine_response(asm: Assembled, elements: Sequence[JenkinsElement], pa
     windows = np.maximum(window_s, 2.0 / f)
     n = int(round((ramp_s + settle_s + windows.max()) * fs)) + 1
     t = np.arange(n) / fs
-    env = np.where(t < ramp_s, 0.5 * (1 - np.cos(np.pi * t / ramp_s)), 1.0)
-    U = np.real(P[:, None, :] * np.exp(2j * np.pi * f[:, None, None] * t[None, :, None])) * env[None, :, None]
-    res = jenkins_time_response(asm, U, fs, elements, outputs, kind="displacement")
+    pads = _SinePads(P, 2 * np.pi * f, 1.0 / fs, ramp_s)
+    res = _integrate(asm, pads, f.size, n, fs, elements, outputs, "displacement", 1e-4, 100)
     out = {o: np.empty(f.size, dtype=complex) for o in outputs}
-    for b in range(f.size):
-        m = t >= t[-1] - windows[b]
-        w = 2 * np.pi * f[b] * t[m]
+    # one least-squares design per distinct frequency, every run at it and every output solved together
+    for fb in np.unique(f):
+        runs = np.flatnonzero(f == fb)
+        m = t >= t[-1] - max(window_s, 2.0 / fb)
+        w = 2 * np.pi * fb * t[m]
         A = np.column_stack([np.ones(w.size)] + [g(h * w) for h in (1, 3, 5, 7) for g in (np.cos, np.sin)])
-        coef = np.linalg.lstsq(A, np.stack([res.outputs[o][b, m] for o in outputs], axis=1), rcond=None)[0]
+        rhs = np.stack([res.outputs[o][b, m] for b in runs for o in outputs], axis=1)
+        coef = np.linalg.lstsq(A, rhs, rcond=None)[0].reshape(A.shape[1], runs.size, len(outputs))
         for i, o in enumerate(outputs):
-            out[o][b] = coef[1, i] - 1j * coef[2, i]   # c cos + s sin = Re((c - i s) exp(i w t))
+            out[o][runs] = coef[1, :, i] - 1j * coef[2, :, i]   # c cos + s sin = Re((c - i s) exp(i w t))
     return out
 
 

@@ -217,3 +217,33 @@ def test_sine_response_is_the_runs_first_harmonic_with_friction():
         ref = harmonic(res.outputs["body"], t, fi, 1, periods=int(2 * fi))
         assert abs(Y["body"][i] / ref - 1) < 1e-3, (fi, Y["body"][i], ref)
         assert abs(Y["body"][i] / lin["body"][i] - 1) > 0.02   # and the friction changed it
+
+
+def test_sine_pads_in_closed_form_equal_the_spline_through_their_samples():
+    """The sine response's pads (value, slope and curvature at each sample, the cubic over each step, in
+    closed form) against the not-a-knot spline through the same motion sampled at 1 kHz, on the
+    raised-cosine ramp and after it, at 0.7-19 Hz: equal to the spline's own error, which for the q-th
+    derivative is of order ``(w h)^(4 - q)`` of the amplitude times ``w^q``.  Not within 0.1 s of the
+    ramp's end, where the envelope's curvature jumps and the spline, which cannot know, smooths it
+    (12 % of the curvature at 0.7 Hz there: the closed form is the better one)."""
+    from pipeline.dynamics.friction import _SinePads, _SplinePads
+    fs, ramp = 1000.0, 1.0
+    f = np.array([0.7, 4.0, 19.0])
+    P = np.array([[0.003, -0.003j], [0.002 + 0.001j, 0.002], [0.0005, -0.0005]])
+    t = np.arange(int(2.5 * fs) + 1) / fs
+    env = np.where(t < ramp, 0.5 * (1 - np.cos(np.pi * t / ramp)), 1.0)
+    u = np.real(P[:, None, :] * np.exp(2j * np.pi * f[:, None, None] * t[None, :, None])) * env[None, :, None]
+    sine, spline = _SinePads(P, 2 * np.pi * f, 1 / fs, ramp), _SplinePads(u, 1 / fs)
+    wh = 2 * np.pi * f / fs
+
+    def scaled(d, q):   # a derivative of order q over the amplitude times w^q
+        return np.abs(d) / (np.abs(P).max(axis=1) * (2 * np.pi * f) ** q)[None, :, None]
+
+    for rows in (slice(5, 900), slice(1100, 1400), slice(2000, t.size)):
+        for q, (a, b) in enumerate(zip(sine.samples(rows), spline.samples(rows))):
+            assert np.all(scaled(a - b, q).max(axis=(0, 2)) < 3 * wh ** (4 - q) + 1e-9), (rows, q)
+        stop = min(rows.stop, t.size - 1)
+        a, b = sine.steps(rows.start, stop), spline.steps(rows.start, stop)
+        for q in range(4):   # the cubic's value, slope, curvature and third derivative at each step's start
+            d = a[..., 2 * q:2 * q + 2] - b[..., 2 * q:2 * q + 2]
+            assert np.all(scaled(d, q).max(axis=(0, 2)) < 3 * wh ** (4 - q) + 1e-9), (rows, q)
