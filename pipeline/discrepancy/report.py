@@ -204,9 +204,13 @@ def verdict_text(result: dict) -> str:
         lines += [f"    or {alternative_text(a)}" for a in s.get("alternatives", [])]
     lines += [f"  or the explanation {explanation_text(a)}" for a in result.get("alternative_explanations", [])]
     td = result.get("friction_time_domain")
-    if td:
+    if td and td.get("largest_correction_ln") is not None:
         lines.append(f"  friction: models corrected by the time domain's first harmonic (largest correction "
                      f"{td['largest_correction_ln']:.3f} in |ln|H|| over the describing function)")
+    for why in (td or {}).get("failed", []):
+        lines.append(f"  friction: the time domain failed {why}; "
+                     + ("the correction of an earlier model kept" if td.get("largest_correction_ln") is not None
+                        else "models with friction use the describing function alone"))
     crit = result.get("criterion")
     if crit:
         lines.append(f"  BIC {crit['bic_baseline']:.1f} -> {crit['bic_final']:.1f} ({crit['free_parameters']} free "

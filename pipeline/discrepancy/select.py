@@ -163,6 +163,7 @@ class Problem:
         self.sigma = self.noise.sigma
         self.defect = None      # the friction's time-domain correction (see set_defect), None until friction is fitted
         self.defect_at: list = []
+        self.defect_failed: list[str] = []   # where the time domain failed (then the describing function alone)
         self.modes, self.paths, self.over_pads = calibration_rows(self.d)
         self._vehicle_cache: dict = {}
 
@@ -185,8 +186,15 @@ class Problem:
     def set_defect(self, steps) -> float:
         """Compute the describing function's error at the model ``steps`` (:func:`.evaluate.friction_defect`:
         time domain over describing function, per row) and multiply it onto every model with friction
-        from now on; returns the largest change of ln|H| against the previous correction."""
-        new = friction_defect(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
+        from now on; returns the largest change of ln|H| against the previous correction.  If the time
+        domain fails there (its force iteration does not converge: ``RuntimeError``), the correction is
+        left as it was, the failure kept in ``defect_failed`` for the result to state, and 0 returned."""
+        try:
+            new = friction_defect(realise(self.ctx, steps), self.groups, self.N, self.friction_starts)
+        except RuntimeError as err:
+            at = " + ".join(f"{e.name}({', '.join(f'{x:.4g}' for x in v)})" for e, v in steps)
+            self.defect_failed.append(f"at {at}: {err}")
+            return 0.0
         old = self.defect if self.defect is not None else np.ones_like(new)
         self.defect, self.defect_at = new, [(e.name, [float(x) for x in v]) for e, v in steps]
         self.swap_cache.clear()   # the swaps were fitted under the old correction
@@ -618,7 +626,7 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
             continue
         children.append(Node(list(f.effects), f.chi2, f, node, e, ev))
     with_friction = [c for c in children if FRICTION in c.names]
-    if prob.defect is None and with_friction:
+    if prob.defect is None and with_friction and not prob.defect_failed:
         # the describing function's error at the first friction fit, kept for every later model with
         # friction (refreshed at the chosen explanation: _search); these children refitted under it
         prob.set_defect(min(with_friction, key=lambda c: c.chi2).effects)
@@ -917,6 +925,10 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     else:
         where = ", ".join(final_fp["flagged"][:6]) or "no single (path, band) cell: the overall chi2"
         verdict = (said_all + "; " if said else "") + f"unexplained discrepancy at {where}"
+    if prob.defect_failed and FRICTION in best.names:
+        verdict += ("; the friction's time-domain check failed (" +
+                    ("its correction is from an earlier model" if prob.defect is not None else
+                     "its describing function alone is fitted") + ")")
     explored = [{"effects": sorted(n.names), "chi2": n.chi2, "bic": n.bic(lnN), "k": n.k} for n in kept[:12]]
     return {"verdict": verdict, "effects": named,
             "structural_effects": [e.name for e, _ in order if kind(e) == "structural"],
@@ -928,9 +940,11 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
                           "free_parameters": best.k, "beam": settings.beam},
             "final_gap": final_gap, "partial": partial, "noise": prob.noise.to_dict(),
             "final_parameters": iv,
-            "friction_time_domain": ({"corrected_at": prob.defect_at,
-                                      "largest_correction_ln": float(np.max(np.abs(np.log(np.abs(prob.defect)))))}
-                                     if prob.defect is not None else None),
+            "friction_time_domain": ({"corrected_at": prob.defect_at or None,
+                                      "largest_correction_ln": (float(np.max(np.abs(np.log(np.abs(prob.defect)))))
+                                                                if prob.defect is not None else None),
+                                      "failed": list(prob.defect_failed)}
+                                     if prob.defect is not None or prob.defect_failed else None),
             "final_fingerprint": {k: v for k, v in final_fp.items() if k != "cells"},
             "peaks_baseline": peak_errors(prob.d, prob.H([])), "peaks_final": peak_errors(prob.d, prob.H(accepted)),
             "occupant": occupant, "n_points": prob.N, "runtime_s": time.perf_counter() - t0,

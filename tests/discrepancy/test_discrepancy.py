@@ -165,6 +165,30 @@ def test_friction_is_amplitude_dependent(ctx):
     assert H.loc[hi, "magnitude"].max() < 0.95 * H0.loc[hi, "magnitude"].max()
 
 
+def test_a_failed_time_domain_check_of_the_friction_is_stated_not_fatal(ctx, monkeypatch):
+    """If the time-domain integration of the friction fails (its force iteration does not converge), the
+    workflow goes on with the describing function alone and says so: in effects.json's
+    ``friction_time_domain``, in the verdict and in the printed summary."""
+    from pipeline.discrepancy import select
+    from pipeline.discrepancy.report import verdict_text
+
+    def fails(*args, **kwargs):
+        raise RuntimeError("car: friction force iteration did not converge at t = 1.2340 s (change 3.2 N)")
+
+    monkeypatch.setattr(select, "friction_defect", fails)
+    fr = C.get_effect("suspension_friction", ctx)
+    sk = S.design((1.0, 1.5, 2.0, 3.0, 5.0, 8.0, 12.0), (20.0, 80.0), {"heave": ("floor/pad", "seat/pad")})
+    tab = S.synthesise(ctx, [(fr, (150.0, 100.0, 5e5))], sk, sigma=0.01, seed=3)
+    res = run(tab, "ballast:51", Settings(n_bootstrap=0, candidates=["suspension_friction"]))
+    assert res["effects"] == ["suspension_friction"], res["verdict"]
+    td = res["friction_time_domain"]
+    # tried at the search's first friction fit and again at the answer, each failure with its model
+    assert td["largest_correction_ln"] is None and len(td["failed"]) == 2
+    assert all("did not converge at t = 1.2340 s" in w and "suspension_friction(" in w for w in td["failed"])
+    assert "time-domain check failed (its describing function alone is fitted)" in res["verdict"]
+    assert "models with friction use the describing function alone" in verdict_text(res)
+
+
 def test_fingerprints_seat_scope_and_amplitude_dependence(ctx, skeleton):
     seat = C.get_effect("seat_cushion_mode", ctx)
     tab = normalise(S.synthesise(ctx, [(seat, (15.0, 0.8, 1.0, 1.0, 0.3, 0.3, 0.0))], skeleton, sigma=0.03, seed=1))
