@@ -432,6 +432,13 @@ def _on_bound(e: Effect, mine: list[dict]) -> list[str]:
         for p in bent)] if bent else []
 
 
+def _bent(e: Effect, mine: list[dict]) -> list[str]:
+    """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``): its strength at "absent"
+    or at its far bound, or a parameter the data constrain on a bound (:func:`_form_does_not_fit`,
+    :func:`_at_far_bound`); empty if it fits."""
+    return _form_does_not_fit(e, mine) + _at_far_bound(e, mine)
+
+
 def _strength_established(mine: list[dict]) -> bool:
     """Whether the 95 % interval of at least one strength parameter excludes "absent"."""
     return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
@@ -495,7 +502,9 @@ def separation_phrase(sep: dict) -> str:
 
 def step_phrase(step: dict) -> str:
     """One step as the verdict says it: the effect, or "A or B (indistinguishable ...)" with the measurement
-    that would separate them, the parameters the data do not pin down, and "partial" with where the gap stays."""
+    that would separate them, the parameters the data do not pin down, a form the answer's joint fit bent
+    (a parameter on a bound: read the effect as where the gap is, not its values), and "partial" with
+    where the gap stays."""
     text = step["effect"]
     if step.get("kind") == "artefact":
         text += ARTEFACT_NOTE
@@ -509,6 +518,8 @@ def step_phrase(step: dict) -> str:
         text += " [not identified: " + ", ".join(
             f"{p['name']} {p['low']:.3g}-{p['high']:.3g} of {p['bounds'][0]:.3g}-{p['bounds'][1]:.3g} {p['unit']}"
             for p in step["parameters"] if p["name"] in step["not_identified"]) + "]"
+    if step.get("form_does_not_fit"):
+        text += " [its form does not fit at the answer's fit: " + "; ".join(step["form_does_not_fit"]) + "]"
     if step.get("partial"):
         text += (f" (partial: gap {step['gap_after']['ratio']:.1f} x noise remains" +
                  (f" at {', '.join(step['remaining'][:4])})" if step["remaining"] else ")"))
@@ -566,7 +577,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
     if not _strength_established(mine):
         reasons.append("95% interval of the strength parameter includes 'absent'")
-    reasons += _at_far_bound(e, mine) + _form_does_not_fit(e, mine)
+    reasons += _bent(e, mine)
     small = _within_tolerance(e, f.values(e.name))
     if small:
         reasons.append(small)
@@ -811,8 +822,7 @@ def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
     """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
     excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
     iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
-    ok = (_strength_established(iv) and not _form_does_not_fit(a, iv) and not _at_far_bound(a, iv)
-          and not _within_tolerance(a, node.fit.values(a.name)))
+    ok = _strength_established(iv) and not _bent(a, iv) and not _within_tolerance(a, node.fit.values(a.name))
     return ok, iv
 
 
@@ -910,6 +920,8 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         last = i == len(order) - 1
         steps.append({"effect": e.name, "kind": kind(e), "description": e.description, "parameters": mine,
                       "not_identified": [p["name"] for p in mine if not p["identified"]],
+                      # each form was checked when it was added; a later joint refit can still bend it
+                      "form_does_not_fit": [r.split(": ", 1)[1] for r in _bent(e, mine)],
                       "alternatives": _alternatives(prob, best, e, settings, lib),
                       "partial": bool(partial and last),
                       "remaining": list(final_fp["flagged"]) if partial and last else [],

@@ -116,7 +116,8 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
     except Exception as e:  # counted, never hidden: the matrix has an 'error' column
         return {**out, "outcome": "error", "named": [], "alternatives": [], "explanations": [],
                 "verdict": f"error: {e!r}",
-                "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "run_s": time.perf_counter() - t1}
+                "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "form_does_not_fit": 0,
+                "run_s": time.perf_counter() - t1}
     alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
     expl = [list(a["effects"]) for a in res["alternative_explanations"]]
     consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
@@ -125,6 +126,7 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
             "alternatives": alts, "explanations": expl, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],
             "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
+            "form_does_not_fit": sum(bool(s.get("form_does_not_fit")) for s in res["steps"]),
             "run_s": time.perf_counter() - t1}
 
 
@@ -163,6 +165,8 @@ def rates(results: list[dict]) -> dict:
             "negative_unnamed_rate": frac([r for r in neg if r["outcome"] != "named"], neg),
             "gap_within_1p5_rate": frac([r for r in exact if r["final_ratio"] <= 1.5], exact),
             "errors": sum(r["outcome"] == "error" for r in results),
+            # named effects whose form the answer's fit bent (stated in the verdict), in exact answers
+            "exact_with_bent_form": sum(r.get("form_does_not_fit", 0) > 0 for r in exact),
             "run_s_mean": float(np.mean([r["run_s"] for r in results])) if results else math.nan,
             "run_s_max": float(np.max([r["run_s"] for r in results])) if results else math.nan}
 
@@ -180,6 +184,8 @@ def report_text(results: list[dict]) -> str:
     for k, target in TARGETS.items():
         lines.append(f"{k}: {rt[k]:.1%} (target >= {target:.0%})")
     lines.append(f"errors: {rt['errors']}")
+    lines.append(f"exact answers with a named form bent at the answer's fit (stated in the verdict): "
+                 f"{rt['exact_with_bent_form']}")
     for r in results:
         if r["outcome"] not in ("exact", "none"):
             lines.append(f"  {r['outcome']}: {r['label']} -> {r['verdict'][:300]}")

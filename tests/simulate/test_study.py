@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from pipeline.__main__ import main
+from pipeline.discrepancy.select import AT_BOUND_Z, CONSTRAINED_SE_Z
 from pipeline.dynamics import assemble, transmissibility
 from pipeline.dynamics.models import CORNER_PATTERNS
 from pipeline.errors import InputError
@@ -271,7 +272,9 @@ def test_report_figures(small_study, tmp_path):
 def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small_study):
     """`all` ran the workflow on the small study's characterisation (ballast 51 kg): without the manifest it
     names the powertrain and the seat frame the truth car has (pipeline/simulate/params/truth.toml), the
-    powertrain's frequency near the truth's mounts, and the gap shrinks; the HTML report has the section."""
+    powertrain's frequency near the truth's mounts, and the gap shrinks; a form the answer's fit bent is
+    said to be; the HTML report has the section.  (With four effects allowed the answer is partial and
+    its seat frame ends on the 40 kg bound of its mass; the truth car's frame is 14 kg.)"""
     doc = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
     assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
     truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
@@ -282,5 +285,13 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     # within the four effects allowed here the gap falls to about a quarter (0.47 -> 0.12 measured); the
     # default study, with six, comes to 1.9 x noise (see the README's discrepancy section)
     assert doc["final_gap"]["gap"] < 0.4 * doc["baseline_gap"]["gap"]
+    # a named effect whose form the answer's joint fit bent (a parameter the data constrain on a bound of
+    # its range that is not a limit the form may end on) is said to be so, in effects.json and the verdict
+    for s in doc["steps"]:
+        for p in s["parameters"]:
+            if ((p["z"] < AT_BOUND_Z or p["z"] > 1 - AT_BOUND_Z) and not p["bound_ok"] and p["value"] != p["absent"]
+                    and (p["strength"] or p["se_z"] < CONSTRAINED_SE_Z)):
+                assert any(p["name"] in why for why in s["form_does_not_fit"]), (s["effect"], p)
+                assert "its form does not fit at the answer's fit: " in doc["verdict"], doc["verdict"]
     html = (small_study["root"] / "reports" / "index.html").read_text()
     assert 'id="discrepancy"' in html and "powertrain_mode" in html
