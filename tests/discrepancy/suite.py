@@ -6,9 +6,10 @@ judge maps each reference-car class to the candidate names that are that class (
 the workflow's answer is
 
 - ``exact`` when every hidden effect is named (one name of its family at least) and nothing else is;
-- ``alternative`` when not exact, but every hidden effect is named or among the alternatives a step
-  states as indistinguishable (and nothing else is named), or one of the whole explanations the answer
-  states as indistinguishable (``alternative_explanations``) is the exact set;
+- ``alternative`` when not exact, but one reading of the verdict is the exact set: each step's effect
+  or one of the alternatives it states as indistinguishable ("seat + powertrain or tyre damping" reads
+  as seat + powertrain or seat + tyre damping), or one of the whole explanations the answer states as
+  indistinguishable (``alternative_explanations``);
 - ``wrong`` when something else is named, ``missed`` when nothing is named for a hidden effect and
   the residual is called noise, ``unexplained`` when nothing is named but a discrepancy is said to remain.
 
@@ -22,6 +23,7 @@ matrix is printed by class and by variant.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from functools import partial
@@ -79,9 +81,17 @@ def artefact_names(case) -> set[str]:
     return out
 
 
-def judge(case, named: list[str], alternatives: list[str], consistent: bool,
+def _exact(case, names) -> bool:
+    """Every hidden effect of the (effect) draw named, one name of its family at least, and nothing else."""
+    fams = [family(h) for h in case.effects]
+    names = set(names)
+    return all(f & names for f in fams) and not names - set().union(*fams)
+
+
+def judge(case, named: list[str], alternatives: list[list[str]], consistent: bool,
           explanations: tuple[list[str], ...] = ()) -> str:
     """``exact`` | ``alternative`` | ``wrong`` | ``missed`` | ``unexplained`` (see the module doc);
+    ``alternatives[i]``: the alternatives stated for ``named[i]`` (missing: none);
     nulls and negative controls: ``none`` | ``unexplained`` | ``named``, and for negative controls
     ``artefact`` when every name is one of the case's own artefacts (:func:`artefact_names`, derived
     from the hidden truth, not from the workflow's answer)."""
@@ -90,14 +100,11 @@ def judge(case, named: list[str], alternatives: list[str], consistent: bool,
         if case.kind == "negative_control" and named_set and named_set <= artefact_names(case):
             return "artefact"
         return "named" if named_set else ("none" if consistent else "unexplained")
-    fams = [family(h) for h in case.effects]
-    extra = named_set - set().union(*fams)
-    hit = [bool(f & named_set) for f in fams]
-    if all(hit) and not extra:
+    if _exact(case, named):
         return "exact"
-    if all(h or (f & set(alternatives)) for h, f in zip(hit, fams)) and not extra:
-        return "alternative"
-    if any(judge(case, list(x), [], True) == "exact" for x in explanations):
+    readings = itertools.product(*([n] + list(alternatives[i] if i < len(alternatives) else ())
+                                   for i, n in enumerate(named)))
+    if any(_exact(case, x) for x in itertools.chain(readings, explanations)):
         return "alternative"
     if named_set:
         return "wrong"
@@ -118,7 +125,7 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
                 "verdict": f"error: {e!r}",
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "form_does_not_fit": 0,
                 "run_s": time.perf_counter() - t1}
-    alts = [a["effect"] for s in res["steps"] for a in s.get("alternatives", [])]
+    alts = [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]]   # in the order of "effects"
     expl = [list(a["effects"]) for a in res["alternative_explanations"]]
     consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
     return {**out, "outcome": judge(case, res["effects"], alts, consistent, tuple(expl)),

@@ -48,3 +48,20 @@ def test_an_effect_draw_is_an_alternative_when_a_stated_whole_explanation_is_its
     # a stated explanation that is not the exact set (the truth and more) does not count
     assert judge(case, drifts, [], True, (["powertrain_mode", "parameter:sprung_mass"],)) == "wrong"
     assert judge(case, ["powertrain_mode"], [], True, (drifts,)) == "exact"
+
+
+def test_an_effect_draw_is_an_alternative_when_one_reading_of_the_steps_is_its_truth():
+    """"A + B or C" reads as A + B or A + C: the truth A + C is among the stated readings; "A or C"
+    is not A + C, and a name outside every reading's truth stays wrong."""
+    pt = car.Hidden("powertrain", "single_mount", {"mass_kg": 80.0, "bounce_hz": 16.0, "damping_ratio": 0.25,
+                                                  "x_m": 0.85})
+    mass = car.Hidden("drift", "sprung_mass", {"parameter": "sprung_mass", "axle": "both", "factor": 0.85})
+    case = refcar.Case(effects=[pt, mass], kind="effect", occupant="ballast:51", modes=("heave",),
+                       paths={"heave": ("floor/pad",)}, noise=0.03, with_phase=False, with_coherence=False,
+                       velocity_levels_mm_s=(80.0,), jitter=False, frequencies=refcar.FREQUENCIES, seed=1)
+    named = ["powertrain_mode", "parameter:rear_tyre_stiffness"]
+    assert judge(case, named, [[], []], True) == "wrong"
+    assert judge(case, named, [[], ["parameter:tyre_stiffness", "parameter:sprung_mass"]], True) == "alternative"
+    assert judge(case, named, [["parameter:sprung_mass"], []], True) == "wrong"       # a swap of the wrong step
+    assert judge(case, ["powertrain_mode"], [["parameter:sprung_mass"]], True) == "wrong"   # "A or C" is not A + C
+    assert judge(case, ["powertrain_mode", "parameter:sprung_mass"], [["seat_cushion_mode"], []], True) == "exact"
