@@ -13,7 +13,8 @@ one, not as the vehicle); they compete on the same footing.
 2. **Forward selection with a beam** (:func:`_search`): from each of the ``beam`` (3) best partial
    explanations of a depth, every candidate compatible with its residual's fingerprint
    (:func:`.fingerprints.compatible`) is screened (bounded multi-start least squares,
-   ``scipy.optimize.least_squares`` 'trf', the model so far held), the ``joint_top`` best refitted
+   ``scipy.optimize.least_squares`` 'trf', the model so far held but free to first order: the
+   residual's directions its own parameters move projected out, :func:`rest_basis`), the ``joint_top`` best refitted
    jointly with the model so far, and kept when it passes the cheap checks (:func:`_plausible`):
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
@@ -113,6 +114,7 @@ DRIFT_TOLERANCE = 0.03
 VEHICLE_CACHE = 8         # the last few vehicle models' predictions kept (a fit's Jacobian steps revisit them)
 DEFECT_ROUNDS = 3         # the friction's time-domain correction recomputed at the chosen explanation, at most
 DEFECT_SETTLED = 0.2      # ... until it moves ln|H| by less than this many times the smallest noise sigma
+REST_RANK_TOL = 1e-8      # a held effect's Jacobian direction below this (relative singular value) moves nothing
 
 
 # --------------------------------------------------------------------------- parameter coordinates
@@ -213,6 +215,7 @@ class Fit:
     jac: np.ndarray | None
     nfev: int
     n_fixed: int = 0       # leading effects held at their values (not in z)
+    screen_chi2: float | None = None   # a screen's chi2 with the held effects free to first order (rest_basis)
 
     def values(self, name) -> tuple:
         for e, v in self.effects:
@@ -223,15 +226,21 @@ class Fit:
 
 def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand: Effect | None,
         rows: np.ndarray | None = None, lnm: np.ndarray | None = None, extra_starts=(), max_nfev: int = 60,
-        starts: Sequence | None = None, joint: bool = True, _fixed: Sequence = (), prescreen: int | None = None) -> Fit:
+        starts: Sequence | None = None, joint: bool = True, _fixed: Sequence = (), prescreen: int | None = None,
+        project: np.ndarray | None = None) -> Fit:
     """Multi-start bounded fit of the accepted effects' and the candidate's parameters.
 
     ``joint=False`` keeps the accepted effects at their values (screening); ``prescreen``: start the
-    least-squares runs only from the best few start points by their chi2 (one evaluation each)."""
+    least-squares runs only from the best few start points by their chi2 (one evaluation each);
+    ``project``: the noise-weighted residual's directions to project out while fitting (the held
+    effects' own, :func:`rest_basis`), every row; the Fit's ``chi2`` is then the held model's own and
+    ``screen_chi2`` the projected one."""
     if not joint and accepted and cand is not None:
         f = fit(prob, [], cand, rows=rows, lnm=lnm, extra_starts=extra_starts, max_nfev=max_nfev,
-                starts=starts, joint=True, _fixed=list(accepted), prescreen=prescreen)
+                starts=starts, joint=True, _fixed=list(accepted), prescreen=prescreen, project=project)
         return f
+    if project is not None and rows is not None:
+        raise ValueError("a projected fit uses every row")
     effs = [e for e, _ in accepted] + ([cand] if cand is not None else [])
     if not effs:
         r = prob.r(list(_fixed), lnm) / prob.sigma
@@ -254,9 +263,11 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
             i += k
         return out
 
-    def fun(z):
+    def fun(z, projected=project is not None):
         H = prob.H(list(_fixed) + unpack(z))
         rr = (lnm_ - np.log(np.abs(H))) / prob.sigma
+        if projected:
+            rr = rr - project @ (project.T @ rr)
         return rr[sel]
 
     best = None
@@ -285,7 +296,26 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
     if best is None:
         raise RuntimeError("no fit converged")
     c2, res = best
-    return Fit(list(_fixed) + unpack(res.x), c2, res.x, res.jac, nfev, len(_fixed))
+    held = c2 if project is None else float(np.sum(fun(res.x, projected=False) ** 2))
+    return Fit(list(_fixed) + unpack(res.x), held, res.x, res.jac, nfev, len(_fixed), screen_chi2=c2)
+
+
+def rest_basis(prob: Problem, rest) -> np.ndarray | None:
+    """An orthonormal basis (N x m) of the directions in which the effects ``rest`` move the
+    noise-weighted log-magnitude residual: their Jacobian at their values (fit coordinates), its
+    numerically null directions left out.  A screen that projects these out fits each candidate with
+    ``rest`` held, yet free to first order (a Gauss-Newton step of ``rest``: variable projection,
+    Golub & Pereyra 1973, SIAM J. Numer. Anal. 10, 413): the model so far, held, can hide a candidate
+    that it would make room for when refitted.  On a friction + sprung-mass draw of the reference car,
+    the sprung mass swapped for a tyre-stiffness drift screened 299 behind in BIC with friction held
+    and 10 behind projected; fitted jointly it is 0.8 ahead.  None when ``rest`` is empty."""
+    if not rest:
+        return None
+    J = _as_fit(prob, list(rest)).jac
+    U, sv, _ = np.linalg.svd(J, full_matrices=False)
+    if sv.size == 0 or sv[0] <= 0:
+        return None
+    return U[:, sv > REST_RANK_TOL * sv[0]]
 
 
 def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[dict]:
@@ -591,7 +621,8 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
 
 def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int, rejected: list, log) -> list:
     """Children of a partial explanation: every compatible candidate screened (the model so far held at
-    its values), the best ``joint_top`` by BIC refitted jointly, and those passing the cheap checks."""
+    its values, free to first order: :func:`rest_basis`), the best ``joint_top`` by BIC refitted jointly,
+    and those passing the cheap checks."""
     lnN = math.log(prob.N)
     r = prob.r(node.effects)
     fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects), prob.noise.dof)
@@ -599,10 +630,11 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
     # The omnibus test gates the search: no discrepancy at the baseline, nothing to explain.  Once one is
     # established, a residual the omnibus test calls noise may still hold an effect a nested test of
     # one candidate (its own few parameters, Bonferroni over the pool) detects with far more power;
-    # then no cell is flagged, so no fingerprint says which candidates fit and every one is screened.
+    # then no cell is flagged, so no fingerprint says which candidates fit and every one is screened
+    # (as when only the overall chi2, no single cell, is above noise).
     if fp["consistent_with_noise"] and not node.effects:
         return []
-    open_pool = bool(fp["consistent_with_noise"])
+    open_pool = not fp["flagged"]
     pool = []
     for e in lib:
         if e.name in node.names:
@@ -612,13 +644,15 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
             pool.append(e)
         else:
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": why})
+    basis = rest_basis(prob, node.effects)
     for e in pool:
         try:
-            f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+            f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS,
+                    project=basis)
         except RuntimeError as err:   # no start converged: this candidate gives no fit here, said, not fatal
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": str(err)})
             continue
-        node.screened.append((f.chi2 + (node.k + e.k) * lnN, e, f))
+        node.screened.append((f.screen_chi2 + (node.k + e.k) * lnN, e, f))
         if log:
             log(f"  depth {depth}: {sorted(node.names)} + {e.name}: chi2 {f.chi2:.1f}")
     node.screened.sort(key=lambda t: t[0])
@@ -785,7 +819,8 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
 
 def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[tuple]:
     """``e`` swapped for each other compatible candidate (the rest of the explanation kept): every candidate
-    screened with the rest held, the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  Returns
+    screened with the rest held but free to first order (:func:`rest_basis`), the closest
+    :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  Returns
     (BIC behind the explanation, candidate, its node), behind < 0 meaning the swap is better.  Cached on the
     problem (the search's last round and the report's alternatives ask the same)."""
     key = (tuple((x.name, tuple(np.round(v, 9))) for x, v in best.effects), e.name)
@@ -795,15 +830,19 @@ def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) 
     others = [x for x in best.effects if x[0] is not e]
     k_others = sum(x[0].k for x in others)
     fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others), prob.noise.dof)
-    screened = []
+    screened, basis = [], rest_basis(prob, others)
+    # as in the search (_expand): with the rest's residual consistent with noise no cell is flagged
+    # and every candidate is screened, the nested comparison deciding
+    open_pool = not fp["flagged"]
     for a in lib:
-        if a.name in best.names or not fpmod.compatible(a, fp)[0]:
+        if a.name in best.names or not (open_pool or fpmod.compatible(a, fp)[0]):
             continue
         try:
-            f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
+            f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS,
+                    project=basis)
         except RuntimeError:   # no start converged: no swap with this candidate
             continue
-        screened.append((f.chi2 + (k_others + a.k) * lnN, a, f))
+        screened.append((f.screen_chi2 + (k_others + a.k) * lnN, a, f))
     screened.sort(key=lambda t: t[0])
     out = []
     for bic_s, a, f in screened[:MAX_ALTERNATIVE_REFITS]:

@@ -541,3 +541,23 @@ def test_a_whole_explanation_as_good_as_the_answer_is_stated_with_what_would_sep
         # where they differ most, over every path of the rig (here a pitch test would tell them apart)
         assert a["gap"] > 0 and abs(a["separated_by"]["difference_ln"]) > 0
         assert " + ".join(a["effects"]) in res["verdict"] and " + ".join(a["effects"]) in verdict_text(res)
+
+
+def test_a_swap_is_screened_with_the_rest_of_the_explanation_free_to_first_order():
+    """A strut mount (2.9e6 / 3.2e5 N/m) hidden with a 171 kg powertrain on pitching mounts at 14.3 Hz,
+    heave on three paths, 1.9 % noise (draw 52 of the bench's seed).  The answer's second step is a
+    front-spring drift; the strut mount, swapped for it, fits within 6 in BIC.  Screened with the
+    powertrain held at its values it came 61 behind and was never refitted, so nothing said that the
+    strut mount explains the data as well; screened with the powertrain free to first order
+    (:func:`rest_basis`) it comes second, is refitted, and the truth is named or stated."""
+    from .suite import judge
+
+    effects = [car.Hidden("top_mount", "strut_mount", {"front_n_m": 2.8834e6, "rear_n_m": 3.2102e5}),
+               car.Hidden("powertrain", "pitching_mounts", {"mass_kg": 171.17, "bounce_hz": 14.262,
+                                                           "damping_ratio": 0.18612, "x_m": 0.77326,
+                                                           "half_spacing_m": 0.20344, "gyration_m": 0.32703})]
+    case = replace(_heave_case(effects, "ballast:51", 0.019347, 736855770), with_phase=True)
+    res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
+    alts = [[a["effect"] for a in s["alternatives"]] for s in res["steps"]]
+    expl = tuple(a["effects"] for a in res["alternative_explanations"])
+    assert judge(case, res["effects"], alts, True, expl) in ("exact", "alternative"), res["verdict"]
