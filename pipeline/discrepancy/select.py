@@ -18,7 +18,7 @@ one, not as the vehicle); they compete on the same footing.
    jointly with the model so far, and kept when it passes the cheap checks (:func:`_plausible`):
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
-   strength did not run to "absent", no constrained parameter ends on a bound: :func:`_form_does_not_fit`);
+   strength did not run to "absent", no constrained parameter ends on a bound: :func:`_bent`);
    a drift (or calibration gain) is larger than its tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
    at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  The baseline's
    residual consistent with noise (:func:`.fingerprints.null_check`) ends the search (the answer is
@@ -440,49 +440,33 @@ def _bootstrap(prob: Problem, accepted, cand: Effect, settings: Settings, rng, f
             "q95": float(np.quantile(imp, 0.95)) if imp.size else 0.0, "improvements": imp.round(3).tolist()}
 
 
-def _form_does_not_fit(e: Effect, mine: list[dict]) -> list[str]:
-    """Reasons a fitted form is no explanation: its strength ran to "absent", or a parameter the data
-    constrain ended on a bound of its plausible range (the form is being bent to fit something else)."""
-    z_absent = _to_z(e, e.absent)
-    out = []
-    strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
-    if strong and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong):
-        out.append("this form does not fit: its strength ran to 'absent' (" +
-                   ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
-    return out + _on_bound(e, mine)
-
-
-def _on_bound(e: Effect, mine: list[dict]) -> list[str]:
-    """The reason a fitted form is bent: a parameter the data constrain ended on a bound of its range."""
-    z_absent = _to_z(e, e.absent)
-    bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
-            and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
-    return ["this form does not fit: " + ", ".join(
-        f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-{p['bounds'][1]:.4g})"
-        for p in bent)] if bent else []
-
-
-def _bent(e: Effect, mine: list[dict]) -> list[str]:
-    """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``): its strength at "absent"
-    or at its far bound, or a parameter the data constrain on a bound (:func:`_form_does_not_fit`,
-    :func:`_at_far_bound`); empty if it fits."""
-    return _form_does_not_fit(e, mine) + _at_far_bound(e, mine)
-
-
 def _strength_established(mine: list[dict]) -> bool:
     """Whether the 95 % interval of at least one strength parameter excludes "absent"."""
     return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
 
 
-def _at_far_bound(e: Effect, mine: list[dict]) -> list[str]:
-    """The reason a fitted effect is implausible: its strength ran to the bound far from "absent"."""
-    strong = [p for p in mine if p["strength"]]
+def _bent(e: Effect, mine: list[dict]) -> list[str]:
+    """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``), empty if it fits: its
+    strength ran to "absent", or to the bound far from it, or a parameter the data constrain ended on
+    a bound of its plausible range (the form is being bent to fit something else)."""
+    z_absent = _to_z(e, e.absent)
+    out = []
+    strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
+    if strong and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong):
+        out.append("its strength ran to 'absent' (" + ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
+    bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
+            and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
+    if bent:
+        out.append(", ".join(f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-"
+                             f"{p['bounds'][1]:.4g})" for p in bent))
+    strong = [p for _, p in strong]
     at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 1 - AT_BOUND_Z
               or p["absent"] == p["bounds"][1] and p["z"] < AT_BOUND_Z]
     if e.log[0] is True and strong and (strong[0]["z"] > 1 - AT_BOUND_Z or strong[0]["z"] < AT_BOUND_Z):
         at_far = strong
-    return ["implausible: strength parameter at its far bound " +
-            ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far)] if at_far else []
+    if at_far:
+        out.append("strength parameter at its far bound " + ", ".join(f"{p['name']}={p['value']:.4g}" for p in at_far))
+    return out
 
 
 def separating_measurement(ctx: Context, model_a, model_b, velocities_mm_s: Sequence[float] = (80.0,)) -> dict:
@@ -607,7 +591,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
     if not _strength_established(mine):
         reasons.append("95% interval of the strength parameter includes 'absent'")
-    reasons += _bent(e, mine)
+    reasons += [f"this form does not fit: {why}" for why in _bent(e, mine)]
     small = _within_tolerance(e, f.values(e.name))
     if small:
         reasons.append(small)
@@ -960,7 +944,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         steps.append({"effect": e.name, "kind": kind(e), "description": e.description, "parameters": mine,
                       "not_identified": [p["name"] for p in mine if not p["identified"]],
                       # each form was checked when it was added; a later joint refit can still bend it
-                      "form_does_not_fit": [r.split(": ", 1)[1] for r in _bent(e, mine)],
+                      "form_does_not_fit": _bent(e, mine),
                       "alternatives": _alternatives(prob, best, e, settings, lib),
                       "partial": bool(partial and last),
                       "remaining": list(final_fp["flagged"]) if partial and last else [],
