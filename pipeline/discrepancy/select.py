@@ -13,8 +13,7 @@ one, not as the vehicle); they compete on the same footing.
 2. **Forward selection with a beam** (:func:`_search`): from each of the ``beam`` (3) best partial
    explanations of a depth, every candidate compatible with its residual's fingerprint
    (:func:`.fingerprints.compatible`) is screened (bounded multi-start least squares,
-   ``scipy.optimize.least_squares`` 'trf', the model so far held but free to first order: the
-   residual's directions its own parameters move projected out, :func:`rest_basis`), the ``joint_top`` best refitted
+   ``scipy.optimize.least_squares`` 'trf', the model so far held), the ``joint_top`` best refitted
    jointly with the model so far, and kept when it passes the cheap checks (:func:`_plausible`):
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
@@ -605,8 +604,9 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
 
 def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int, rejected: list, log) -> list:
     """Children of a partial explanation: every compatible candidate screened (the model so far held at
-    its values, free to first order: :func:`rest_basis`), the best ``joint_top`` by BIC refitted jointly,
-    and those passing the cheap checks."""
+    its values), the best ``joint_top`` by BIC refitted jointly, and those passing the cheap checks.
+    (Not free to first order, as the swaps are, :func:`rest_basis`: with it here the default simulated
+    study's search ended in a worse explanation, BIC 81,055 against 8,613, its powertrain at 12.3 Hz.)"""
     lnN = math.log(prob.N)
     r = prob.r(node.effects)
     fp = fpmod.fingerprint(prob.d, r, prob.sigma, prob.H(node.effects), prob.noise.dof)
@@ -628,15 +628,13 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
             pool.append(e)
         else:
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": why})
-    basis = rest_basis(prob, node.effects)
     for e in pool:
         try:
-            f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS,
-                    project=basis)
+            f = fit(prob, node.effects, e, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS)
         except RuntimeError as err:   # no start converged: this candidate gives no fit here, said, not fatal
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name, "reason": str(err)})
             continue
-        node.screened.append((f.screen_chi2 + (node.k + e.k) * lnN, e, f))
+        node.screened.append((f.chi2 + (node.k + e.k) * lnN, e, f))
         if log:
             log(f"  depth {depth}: {sorted(node.names)} + {e.name}: chi2 {f.chi2:.1f}")
     node.screened.sort(key=lambda t: t[0])
@@ -742,8 +740,8 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     read against a mis-calibrated reference, hides every structural effect from a screen against it.
     After backward elimination (and the friction's correction settled at the explanation:
     :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse) each effect
-    is tried swapped for every other candidate (:func:`_swaps`); a swap that lowers the BIC is taken
-    and the search goes on from it."""
+    is tried swapped for every other candidate (:func:`_swaps`, screened with the rest of the explanation
+    free to first order); a swap that lowers the BIC is taken and the search goes on from it."""
     lnN = math.log(prob.N)
     root = _refit(prob, [], settings)
     drifts = [e for e in lib if kind(e) != "structural"]   # drifts and calibration gains
