@@ -4,7 +4,7 @@ The reference car is written without the candidate library: its own matrices, se
 variants per effect class, Coulomb friction integrated in the time domain.  The confusion matrix by
 class and by variant is printed.
 
-Ten draws here (fixed seed, so the outcome is reproducible): forty take about 12 minutes on this
+Ten draws here (fixed seed, so the outcome is reproducible): forty would take about 14 minutes on this
 2-core machine, which beside the rest of the slow suite would take CI past its 30 minutes;
 ``bench/bench_discrepancy.py`` (``make bench``) runs 150.  What must hold: no draw fails, no null is
 given a name (the workflow must not invent an effect where none is), and every target of issue 10
