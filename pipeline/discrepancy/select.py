@@ -813,8 +813,8 @@ def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) 
     k_others = sum(x[0].k for x in others)
     fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others), prob.noise.dof)
     screened, basis = [], rest_basis(prob, others)
-    # as in the search (_expand): with the rest's residual consistent with noise no cell is flagged
-    # and every candidate is screened, the nested comparison deciding
+    # as in the search (_expand): where the rest's residual flags no cell, every candidate is
+    # screened, the nested comparison deciding
     open_pool = not fp["flagged"]
     for a in lib:
         if a.name in best.names or not (open_pool or fpmod.compatible(a, fp)[0]):

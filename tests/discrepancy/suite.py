@@ -111,6 +111,14 @@ def judge(case, named: list[str], alternatives: list[list[str]], consistent: boo
     return "missed" if consistent else "unexplained"
 
 
+def judge_answer(case, res: dict) -> str:
+    """:func:`judge` of the workflow's result ``res`` (``select.run``'s dict): its effects, each step's
+    stated alternatives, the whole explanations stated as good, and whether its residual is noise."""
+    alts = [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]]   # in the order of "effects"
+    expl = tuple(list(a["effects"]) for a in res["alternative_explanations"])
+    return judge(case, res["effects"], alts, bool(res["final_fingerprint"]["consistent_with_noise"]), expl)
+
+
 def run_case(case, n_bootstrap: int = 5) -> dict:
     """Draw's table, the workflow on it, the judged answer, gaps and runtime."""
     t0 = time.perf_counter()
@@ -125,12 +133,10 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
                 "verdict": f"error: {e!r}",
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "form_does_not_fit": 0,
                 "run_s": time.perf_counter() - t1}
-    alts = [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]]   # in the order of "effects"
-    expl = [list(a["effects"]) for a in res["alternative_explanations"]]
-    consistent = bool(res["final_fingerprint"]["consistent_with_noise"])
-    return {**out, "outcome": judge(case, res["effects"], alts, consistent, tuple(expl)),
-            "named": list(res["effects"]),
-            "alternatives": alts, "explanations": expl, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
+    return {**out, "outcome": judge_answer(case, res), "named": list(res["effects"]),
+            "alternatives": [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]],
+            "explanations": [list(a["effects"]) for a in res["alternative_explanations"]],
+            "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],
             "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
             "form_does_not_fit": sum(bool(s.get("form_does_not_fit")) for s in res["steps"]),

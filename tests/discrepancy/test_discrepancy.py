@@ -550,7 +550,7 @@ def test_a_swap_is_screened_with_the_rest_of_the_explanation_free_to_first_order
     powertrain held at its values it came 61 behind and was never refitted, so nothing said that the
     strut mount explains the data as well; screened with the powertrain free to first order
     (:func:`rest_basis`) it comes second, is refitted, and the truth is named or stated."""
-    from .suite import judge
+    from .suite import judge_answer
 
     effects = [car.Hidden("top_mount", "strut_mount", {"front_n_m": 2.8834e6, "rear_n_m": 3.2102e5}),
                car.Hidden("powertrain", "pitching_mounts", {"mass_kg": 171.17, "bounce_hz": 14.262,
@@ -558,6 +558,4 @@ def test_a_swap_is_screened_with_the_rest_of_the_explanation_free_to_first_order
                                                            "half_spacing_m": 0.20344, "gyration_m": 0.32703})]
     case = replace(_heave_case(effects, "ballast:51", 0.019347, 736855770), with_phase=True)
     res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
-    alts = [[a["effect"] for a in s["alternatives"]] for s in res["steps"]]
-    expl = tuple(a["effects"] for a in res["alternative_explanations"])
-    assert judge(case, res["effects"], alts, True, expl) in ("exact", "alternative"), res["verdict"]
+    assert judge_answer(case, res) in ("exact", "alternative"), res["verdict"]
