@@ -58,7 +58,9 @@ Estimation and diagnostics
   often stop short of such a boundary (theta up to ~0.35, the REML
   log-likelihood up to 0.03 below lme4's), so an element below
   :data:`INTERIOR_THETA` = 0.5 is also singular when the REML fit holding it at
-  the tolerance reaches a log-likelihood at least as high as the fit's. Where the intercept-and-slope block is singular the
+  the tolerance reaches a log-likelihood at least as high as the fit's, up to
+  :data:`SINGULAR_LLF_TOL` = 1e-4 (the two optimisers' precision: a tie decided
+  by rounding would flip with the CPU's linear-algebra kernels). Where the intercept-and-slope block is singular the
   model is refitted with a random intercept only and ``re_structure`` says so
   and why. A participant-by-frequency variance found singular in a pooled
   model is not removed: the model is refitted with it held at the tolerance
@@ -107,6 +109,11 @@ SINGULAR_TOL = 1e-4  # lme4::isSingular's tol on the relative covariance factor 
 # A theta element at least this large is taken as interior without the boundary refit: statsmodels was seen
 # to stop short of a zero variance at up to 0.35 (tests/stats/test_r_agreement.py), half the models sit above 1
 INTERIOR_THETA = 0.5
+# The boundary fit "reaches" the fit's REML log-likelihood when it is at most this far below it.  Where the
+# likelihood is flat towards zero the two differ by rounding (seen: -5e-8 to +7e-7, and the sign moved with
+# the CPU's BLAS kernels, flipping the random structure); a variance the data support is at least 4e-3 ahead
+# on the default study.  An LRT statistic of 2e-4 (p = 0.99) cannot tell a variance from zero.
+SINGULAR_LLF_TOL = 1e-4
 COVARIATES = ("weight_kg", "height_m", "age_years", "sex")
 SLOPE = "log10_accel"
 SERIAL_BELOW = 500  # ratings: smaller studies are fitted in this process whatever ``jobs`` says
@@ -273,7 +280,7 @@ def _boundary_fit(model, result, fixed: list[int]) -> tuple[float, np.ndarray]:
 def singular_components(result, re_names: list[str], vc_names: list[str]) -> list[str]:
     """Components whose theta element (see :func:`_theta`) is below :data:`SINGULAR_TOL` (lme4's
     ``isSingular``): at the fit, or at the REML optimum when holding that element at the tolerance
-    gives a log-likelihood at least as high as the fit's (statsmodels' optimisers often stop short of
+    gives a log-likelihood at least as high as the fit's, up to :data:`SINGULAR_LLF_TOL` (statsmodels' optimisers often stop short of
     a zero variance or a correlation of +-1, with theta up to ~0.1; lme4 reaches it).
 
     For the random intercept and slope these are the Cholesky diagonal (``re_names[1]`` is the slope's
@@ -292,14 +299,15 @@ def singular_components(result, re_names: list[str], vc_names: list[str]) -> lis
         if at >= INTERIOR_THETA:  # far from the boundary: no refit (the costly part of a model's fit)
             continue
         llf, _ = _boundary_fit(result.model, result, [pos])
-        if llf >= result.llf:
+        if llf >= result.llf - SINGULAR_LLF_TOL:
             out.append(name)
     return out
 
 
 def _refit_vc_at_boundary(result, vc_names: list[str], singular: list[str]):
     """The REML fit with the singular variance components held at the tolerance, if it is at least
-    as good as ``result`` (else None): the estimates at the optimum statsmodels stopped short of."""
+    as good as ``result`` up to :data:`SINGULAR_LLF_TOL` (else None): the estimates at the optimum
+    statsmodels stopped short of."""
     from statsmodels.regression.mixed_linear_model import MixedLMParams
     model = result.model
     k = np.atleast_2d(np.asarray(result.cov_re)).shape[0]
@@ -315,7 +323,7 @@ def _refit_vc_at_boundary(result, vc_names: list[str], singular: list[str]):
             res = model.fit(reml=True, start_params=packed, free=mask, method=["lbfgs"])
         except Exception:  # statsmodels raises assorted linear-algebra and value errors
             return None
-    return res if np.isfinite(res.llf) and res.llf >= result.llf else None
+    return res if np.isfinite(res.llf) and res.llf >= result.llf - SINGULAR_LLF_TOL else None
 
 
 def _term_name(name: str) -> str:

@@ -142,6 +142,22 @@ def test_boundary_components_rules():
     assert boundary_components(res, exog, ["Group", "log10_accel"], ["participant_frequency"]) == []
 
 
+
+@pytest.mark.parametrize("behind,singular", [(-1e-3, False), (-2e-5, True), (-5e-8, True), (0.0, True),
+                                             (7e-7, True)])
+def test_a_variance_is_singular_when_the_boundary_fit_ties_it_within_the_optimisers_precision(
+        monkeypatch, behind, singular):
+    """theta of the slope (1.2e-4, as at the default study's heave 6 Hz) is above lme4's 1e-4 but not far
+    from it: the REML fit holding it at the tolerance decides.  A tie up to SINGULAR_LLF_TOL (1e-4) is
+    singular: there the two optimisers' log-likelihoods differed by -5e-8 to +7e-7, with the sign moved by
+    the CPU's BLAS kernels (the random structure and the 8 Hz pitch slope flipped with the machine);
+    a boundary fit 1e-3 behind leaves the variance interior."""
+    res = types.SimpleNamespace(cov_re_unscaled=np.array([[1.0, 0.0], [0.0, 1.2e-4 ** 2]]), vcomp=np.array([]),
+                                scale=1.0, llf=-10.0, model=None)
+    monkeypatch.setattr(mixed, "_boundary_fit", lambda model, result, fixed: (result.llf + behind, None))
+    got = mixed.singular_components(res, ["Group", "log10_accel"], [])
+    assert got == (["log10_accel"] if singular else []), got
+
 def test_a_frequency_with_fewer_than_three_levels_has_no_slope(sim):
     """One or two magnitudes per person: a slope would be between-person scatter, so it is not fitted."""
     d = sim(11, participants=6, frequencies=(4.0, 14.0))
