@@ -198,9 +198,8 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionSta
     u = group_pattern(asm, grp)                                 # (F, m)
     A, s, corners, G, GG = _system(rm, grp.f)
     rhs = input_forces(asm, s, u)
-    X = np.linalg.solve(A, rhs[..., None])[..., 0]
     if not rm.friction:
-        return X, s, u
+        return np.linalg.solve(A, rhs[..., None])[..., 0], s, u
     Fc = np.array([rm.friction.get(c, 0.0) for c in corners])[None]      # (1, j)
     amp = grp.amplitude_m[:, None]                                        # (F, 1)
     floor = math.log(1e-12)
@@ -208,12 +207,15 @@ def solve_group(rm: Realised, grp: Group, tol: float = 1e-6, starts: FrictionSta
     def target(X):  # ln of each strut's extension amplitude for the current response
         return np.maximum(np.log(np.maximum(np.abs(X @ G.T) * amp, 1e-300)), floor)
 
-    # warm start from the last fixed point of this group; the answer is the same to tol
+    # warm start from the last fixed point of this group (the answer is the same to tol); without one,
+    # from the response with the struts free (the one solve a warm start saves: Newton's first
+    # iteration solves again either way)
     key = (grp.mode, grp.amp, grp.f.tobytes(), tuple(corners))
-    l = target(X)
     last = starts.get(key) if starts is not None else None
-    if last is not None and last.shape == l.shape:
+    if last is not None and last.shape == (len(s), len(corners)):
         l = last
+    else:
+        l = target(np.linalg.solve(A, rhs[..., None])[..., 0])
     # fixed point l = L(l) in l = ln a (per frequency and strut), the element's describing stiffness
     # Z_j(a_j) added across strut j, by Newton's method: with Af X = rhs, dX/dl_j = -Af^-1 g_j Z'_j x_j
     # (Z' = a dZ/da), so dL_i/dl_j = Re(conj(x_i) dx_i/dl_j)/|x_i|^2, x_i = g_i . X, from one extra
