@@ -158,6 +158,29 @@ def test_a_variance_is_singular_when_the_boundary_fit_ties_it_within_the_optimis
     got = mixed.singular_components(res, ["Group", "log10_accel"], [])
     assert got == (["log10_accel"] if singular else []), got
 
+
+@pytest.mark.parametrize("behind,taken", [(-1e-3, False), (-5e-5, True), (0.0, True), (1e-3, True)])
+def test_a_pooled_variance_held_at_the_boundary_is_taken_when_as_good_within_the_same_tolerance(
+        monkeypatch, behind, taken):
+    """The pooled model's participant-by-frequency variance found singular is refitted held at the
+    boundary; that refit replaces the fit when its REML log-likelihood is at least as high up to
+    SINGULAR_LLF_TOL, the tolerance that found it singular (roll's pooled model on the default study:
+    taken now, where a difference in the last digits had left it interior)."""
+    result = types.SimpleNamespace(llf=-100.0, cov_re=np.eye(2), model=None)
+    refit = types.SimpleNamespace(llf=result.llf + behind)
+
+    class Model:
+        k_fe = 3
+
+        def fit(self, **kw):
+            assert kw["free"].vcomp.tolist() == [0.0]      # the singular component held, the rest free
+            return refit
+
+    result.model = Model()
+    monkeypatch.setattr(mixed, "_boundary_fit", lambda model, res, fixed: (res.llf + behind, np.zeros(4)))
+    got = mixed._refit_vc_at_boundary(result, ["participant_frequency"], ["participant_frequency"])
+    assert (got is refit) == taken
+
 def test_a_frequency_with_fewer_than_three_levels_has_no_slope(sim):
     """One or two magnitudes per person: a slope would be between-person scatter, so it is not fitted."""
     d = sim(11, participants=6, frequencies=(4.0, 14.0))
