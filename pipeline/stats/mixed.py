@@ -114,6 +114,11 @@ INTERIOR_THETA = 0.5
 # the CPU's BLAS kernels, flipping the random structure); a variance the data support is at least 4e-3 ahead
 # on the default study.  An LRT statistic of 2e-4 (p = 0.99) cannot tell a variance from zero.
 SINGULAR_LLF_TOL = 1e-4
+
+
+def _reaches(llf: float, of: float) -> bool:
+    """A REML log-likelihood ``llf`` at least as high as ``of`` up to :data:`SINGULAR_LLF_TOL`."""
+    return bool(np.isfinite(llf)) and llf >= of - SINGULAR_LLF_TOL
 COVARIATES = ("weight_kg", "height_m", "age_years", "sex")
 SLOPE = "log10_accel"
 SERIAL_BELOW = 500  # ratings: smaller studies are fitted in this process whatever ``jobs`` says
@@ -280,8 +285,9 @@ def _boundary_fit(model, result, fixed: list[int]) -> tuple[float, np.ndarray]:
 def singular_components(result, re_names: list[str], vc_names: list[str]) -> list[str]:
     """Components whose theta element (see :func:`_theta`) is below :data:`SINGULAR_TOL` (lme4's
     ``isSingular``): at the fit, or at the REML optimum when holding that element at the tolerance
-    gives a log-likelihood at least as high as the fit's, up to :data:`SINGULAR_LLF_TOL` (statsmodels' optimisers often stop short of
-    a zero variance or a correlation of +-1, with theta up to ~0.1; lme4 reaches it).
+    gives a log-likelihood at least as high as the fit's, up to :data:`SINGULAR_LLF_TOL` (statsmodels'
+    optimisers often stop short of a zero variance or a correlation of +-1, with theta up to ~0.1;
+    lme4 reaches it).
 
     For the random intercept and slope these are the Cholesky diagonal (``re_names[1]`` is the slope's
     variance given the intercept: zero for a zero slope variance and for a correlation of +-1).
@@ -299,7 +305,7 @@ def singular_components(result, re_names: list[str], vc_names: list[str]) -> lis
         if at >= INTERIOR_THETA:  # far from the boundary: no refit (the costly part of a model's fit)
             continue
         llf, _ = _boundary_fit(result.model, result, [pos])
-        if llf >= result.llf - SINGULAR_LLF_TOL:
+        if _reaches(llf, result.llf):
             out.append(name)
     return out
 
@@ -323,7 +329,7 @@ def _refit_vc_at_boundary(result, vc_names: list[str], singular: list[str]):
             res = model.fit(reml=True, start_params=packed, free=mask, method=["lbfgs"])
         except Exception:  # statsmodels raises assorted linear-algebra and value errors
             return None
-    return res if np.isfinite(res.llf) and res.llf >= result.llf - SINGULAR_LLF_TOL else None
+    return res if _reaches(res.llf, result.llf) else None
 
 
 def _term_name(name: str) -> str:
