@@ -111,12 +111,18 @@ def judge(case, named: list[str], alternatives: list[list[str]], consistent: boo
     return "missed" if consistent else "unexplained"
 
 
+def stated(res: dict) -> tuple[list[list[str]], list[list[str]]]:
+    """What the workflow's result ``res`` (``select.run``'s dict) states besides its effects: each step's
+    alternatives (in the order of ``effects``) and the whole explanations stated as good."""
+    return ([[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]],
+            [list(a["effects"]) for a in res["alternative_explanations"]])
+
+
 def judge_answer(case, res: dict) -> str:
-    """:func:`judge` of the workflow's result ``res`` (``select.run``'s dict): its effects, each step's
-    stated alternatives, the whole explanations stated as good, and whether its residual is noise."""
-    alts = [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]]   # in the order of "effects"
-    expl = tuple(list(a["effects"]) for a in res["alternative_explanations"])
-    return judge(case, res["effects"], alts, bool(res["final_fingerprint"]["consistent_with_noise"]), expl)
+    """:func:`judge` of the workflow's result ``res``: its effects, what it :func:`stated`, and whether
+    its residual is noise."""
+    alts, expl = stated(res)
+    return judge(case, res["effects"], alts, bool(res["final_fingerprint"]["consistent_with_noise"]), tuple(expl))
 
 
 def run_case(case, n_bootstrap: int = 5) -> dict:
@@ -133,10 +139,9 @@ def run_case(case, n_bootstrap: int = 5) -> dict:
                 "verdict": f"error: {e!r}",
                 "baseline_ratio": math.nan, "final_ratio": math.nan, "not_identified": 0, "form_does_not_fit": 0,
                 "run_s": time.perf_counter() - t1}
+    alts, expl = stated(res)
     return {**out, "outcome": judge_answer(case, res), "named": list(res["effects"]),
-            "alternatives": [[a["effect"] for a in s.get("alternatives", [])] for s in res["steps"]],
-            "explanations": [list(a["effects"]) for a in res["alternative_explanations"]],
-            "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
+            "alternatives": alts, "explanations": expl, "verdict": res["verdict"], "baseline_ratio": res["baseline_gap"]["ratio"],
             "final_ratio": res["final_gap"]["ratio"],
             "not_identified": sum(bool(s.get("not_identified")) for s in res["steps"]),
             "form_does_not_fit": sum(bool(s.get("form_does_not_fit")) for s in res["steps"]),

@@ -142,7 +142,6 @@ def test_boundary_components_rules():
     assert boundary_components(res, exog, ["Group", "log10_accel"], ["participant_frequency"]) == []
 
 
-
 @pytest.mark.parametrize("behind,singular", [(-1e-3, False), (-2e-5, True), (-5e-8, True), (0.0, True),
                                              (7e-7, True)])
 def test_a_variance_is_singular_when_the_boundary_fit_ties_it_within_the_optimisers_precision(
@@ -180,6 +179,7 @@ def test_a_pooled_variance_held_at_the_boundary_is_taken_when_as_good_within_the
     monkeypatch.setattr(mixed, "_boundary_fit", lambda model, res, fixed: (res.llf + behind, np.zeros(4)))
     got = mixed._refit_vc_at_boundary(result, ["participant_frequency"], ["participant_frequency"])
     assert (got is refit) == taken
+
 
 def test_a_frequency_with_fewer_than_three_levels_has_no_slope(sim):
     """One or two magnitudes per person: a slope would be between-person scatter, so it is not fitted."""
