@@ -27,7 +27,9 @@ one, not as the vehicle); they compete on the same footing.
    The seat's and the powertrain's resonance forms, among the ``joint_top`` added to the baseline, are
    refitted from every start point (:data:`FULL_STARTS_K`).
    The explanation of least BIC over every depth wins, then **backward elimination** drops any effect
-   whose removal (the rest refitted) does not raise the BIC.
+   whose removal (the rest refitted) does not raise the BIC, and **swaps** replace one effect, or two
+   of an explanation of at most three, by another candidate where that lowers the BIC (:func:`_swaps`,
+   :func:`_pair_swaps`).
 3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
    more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
    on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
@@ -58,6 +60,7 @@ one, not as the vehicle); they compete on the same footing.
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass, field
@@ -93,6 +96,7 @@ SCREEN_STARTS = 2   # a screen runs least squares from the 2 best of a candidate
 FULL_STARTS_K = 4
 MAX_ALTERNATIVE_REFITS = 4   # per step: the closest screened candidates refitted to test them as alternatives
 MAX_ALTERNATIVE_EXPLANATIONS = 3   # whole explanations within AMBIGUITY_DBIC stated besides the chosen one
+MAX_PAIR_SWAP_EFFECTS = 3   # two-for-one swaps tried for explanations of at most this many effects
 MAX_SWAP_ROUNDS = 2   # swaps taken after backward elimination (each followed by more forward search)
 PARTIAL_RATIO = 2.0   # an explanation after which the gap stays above this many times the noise is partial
 AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1) ends on it
@@ -739,9 +743,10 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     a nominal value (the printed tyre stiffness of a radial tyre is about twice too stiff), or data
     read against a mis-calibrated reference, hides every structural effect from a screen against it.
     After backward elimination (and the friction's correction settled at the explanation:
-    :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse) each effect
-    is tried swapped for every other candidate (:func:`_swaps`, screened with the rest of the explanation
-    free to first order); a swap that lowers the BIC is taken and the search goes on from it."""
+    :func:`_settle_defect`, before the swaps, whose fits the report's alternatives reuse) each effect,
+    and each two of a small explanation (:func:`_pair_swaps`), is tried swapped for every other candidate
+    (:func:`_swaps`, screened with the rest of the explanation free to first order); a swap that lowers
+    the BIC is taken and the search goes on from it."""
     lnN = math.log(prob.N)
     root = _refit(prob, [], settings)
     drifts = [e for e in lib if kind(e) != "structural"]   # drifts and calibration gains
@@ -751,12 +756,16 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     kept += more
     best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
     for _ in range(MAX_SWAP_ROUNDS):
-        swaps = [(b, e, node) for e, _ in best.effects for b, a, node in _swaps(prob, best, e, settings, lib) if b < -1.0]
+        swaps = [(b, (e,), node) for e, _ in best.effects for b, a, node in _swaps(prob, best, (e,), settings, lib)]
+        swaps += [(b, pair, node) for b, pair, a, node in _pair_swaps(prob, best, settings, lib)]
+        swaps = [t for t in swaps if t[0] < -1.0]
         if not swaps:
             break
-        behind, e, node = min(swaps, key=lambda t: t[0])
-        rejected.append({"step": "swap", "effect": e.name,
-                         "reason": f"swapped for {node.added.name}: BIC lower by {-behind:.1f}"})
+        behind, drop, node = min(swaps, key=lambda t: t[0])
+        for e in drop:   # one entry per effect taken out (two for a two-for-one swap)
+            together = "".join(f" with {x.name}" for x in drop if x is not e)
+            rejected.append({"step": "swap", "effect": e.name,
+                             "reason": f"swapped{together} for {node.added.name}: BIC lower by {-behind:.1f}"})
         best, more = _forward(prob, lib, settings, rejected, log, [node])
         kept += more
         best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
@@ -799,25 +808,33 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
         best = _refit(prob, [x for x in best.effects if x[0] is not e], settings)
 
 
-def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) -> list[tuple]:
-    """``e`` swapped for each other compatible candidate (the rest of the explanation kept): every candidate
-    screened with the rest held but free to first order (:func:`rest_basis`), the closest
-    :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  Returns
+def _swaps(prob: Problem, best: Node, drop: tuple, settings: Settings, lib: list) -> list[tuple]:
+    """The effects ``drop`` (one, or two: :func:`_pair_swaps`) swapped for each other compatible candidate
+    (the rest of the explanation kept): every candidate screened with the rest held but free to first
+    order (:func:`rest_basis`), the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  A candidate
+    is compatible when it can produce the fingerprint of the rest's residual at its values, or of the
+    rest refitted without ``drop`` (the rest fitted beside an effect has absorbed part of what a
+    replacement would explain: a seat form bent to a tyre-stiffness drift leaves a residual on the seat
+    paths alone, which rules out a tyre damper, until it is refitted on its own).  Returns
     (BIC behind the explanation, candidate, its node), behind < 0 meaning the swap is better.  Cached on the
     problem (the search's last round and the report's alternatives ask the same)."""
-    key = (tuple((x.name, tuple(np.round(v, 9))) for x, v in best.effects), e.name)
+    dropped = {x.name for x in drop}
+    key = (tuple((x.name, tuple(np.round(v, 9))) for x, v in best.effects), tuple(sorted(dropped)))
     if key in prob.swap_cache:
         return prob.swap_cache[key]
     lnN = math.log(prob.N)
-    others = [x for x in best.effects if x[0] is not e]
+    others = [x for x in best.effects if x[0].name not in dropped]
     k_others = sum(x[0].k for x in others)
-    fp = fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others), prob.noise.dof)
+    fps = [fpmod.fingerprint(prob.d, prob.r(others), prob.sigma, prob.H(others), prob.noise.dof)]
+    if others:
+        alone = _refit(prob, others, settings).effects
+        fps.append(fpmod.fingerprint(prob.d, prob.r(alone), prob.sigma, prob.H(alone), prob.noise.dof))
     screened, basis = [], rest_basis(prob, others)
     # as in the search (_expand): where the rest's residual flags no cell, every candidate is
     # screened, the nested comparison deciding
-    open_pool = not fp["flagged"]
+    open_pool = any(not fp["flagged"] for fp in fps)
     for a in lib:
-        if a.name in best.names or not (open_pool or fpmod.compatible(a, fp)[0]):
+        if a.name in best.names or not (open_pool or any(fpmod.compatible(a, fp)[0] for fp in fps)):
             continue
         try:
             f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS,
@@ -839,6 +856,19 @@ def _swaps(prob: Problem, best: Node, e: Effect, settings: Settings, lib: list) 
     return out
 
 
+def _pair_swaps(prob: Problem, best: Node, settings: Settings, lib: list) -> list[tuple]:
+    """Every two effects of the explanation swapped for one other candidate (:func:`_swaps`): a tyre
+    damper can do what two drifts do, and the search's one-for-one swaps and single-effect steps never
+    compare them.  Tried when the explanation has at most :data:`MAX_PAIR_SWAP_EFFECTS` effects (the
+    pairs grow as its square, each a screen of the library).  Returns (BIC behind, the two effects,
+    candidate, its node)."""
+    effs = [e for e, _ in best.effects]
+    if not 2 <= len(effs) <= MAX_PAIR_SWAP_EFFECTS:
+        return []
+    return [(b, pair, a, node) for pair in itertools.combinations(effs, 2)
+            for b, a, node in _swaps(prob, best, pair, settings, lib)]
+
+
 def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
     """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
     excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
@@ -857,7 +887,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
     :data:`AMBIGUITY_DBIC` of the explanation's BIC), their own strength established and their form
     fitting (:func:`_stands`); with each, its gap and the measurement that would separate it from ``e``."""
     out, levels = [], _levels(prob)
-    for behind, a, node in _swaps(prob, best, e, settings, lib):
+    for behind, a, node in _swaps(prob, best, (e,), settings, lib):
         if behind > AMBIGUITY_DBIC:
             continue
         ok, iv = _stands(prob, node, a)
@@ -870,7 +900,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
 
 
 def _alternative_explanations(prob: Problem, best: Node, kept: list) -> list[dict]:
-    """Whole explanations of the search other than the chosen one whose BIC is within
+    """Whole explanations of the search (``kept``, with the two-for-one swaps) other than the chosen one whose BIC is within
     :data:`AMBIGUITY_DBIC` of its BIC, and that are not the chosen one with effects added or taken away,
     nor with one effect swapped (a step's alternatives say that): on one heave path a powertrain alone
     and a sprung-mass drift with a tyre-stiffness drift can predict the same.  Each of their effects
@@ -951,7 +981,8 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
             log(f"accepted {e.name}")
     named = [s["effect"] for s in steps]
     said = [step_phrase(s) for s in steps]
-    other = _alternative_explanations(prob, best, kept) if accepted else []
+    other = (_alternative_explanations(prob, best, kept + [n for *_, n in _pair_swaps(prob, best, settings, lib)])
+             if accepted else [])
     said_all = " + ".join(said) + "".join("; " + explanation_phrase(a) for a in other)
     if final_fp["consistent_with_noise"]:
         verdict = said_all if said else "none"

@@ -559,3 +559,52 @@ def test_a_swap_is_screened_with_the_rest_of_the_explanation_free_to_first_order
     case = replace(_heave_case(effects, "ballast:51", 0.019347, 736855770), with_phase=True)
     res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
     assert judge_answer(case, res) in ("exact", "alternative"), res["verdict"]
+
+
+def test_two_effects_swapped_for_one_are_stated_when_they_fit_as_well():
+    """A tyre-stiffness drift of +54 % with tyre dampers of 1,129 / 749 N s/m, heave, ``floor/pad``
+    magnitude alone, 4.5 % noise (draw 11 of the bench's seed).  The least BIC found is three drifts
+    (both unsprung masses, the tyre stiffness); the truth, the tyre stiffness with a tyre damper, is
+    1.8 behind, but it replaces two of the answer's effects by one, which no one-for-one swap and no
+    step of the search compares.  The two-for-one swaps (:func:`select._pair_swaps`) must find it and
+    the answer state it as an explanation as good on these data."""
+    from pipeline.discrepancy.select import AMBIGUITY_DBIC
+
+    from .suite import judge_answer
+
+    effects = [car.Hidden("drift", "tyre_stiffness", {"parameter": "tyre_stiffness", "axle": "both",
+                                                      "factor": 1.544158641555865}),
+               car.Hidden("tyre_damping", "per_axle", {"front_ns_m": 1128.65708514204,
+                                                       "rear_ns_m": 748.920755472694})]
+    case = replace(_heave_case(effects, "ballast:51", 0.04537408083385845, 1897004125),
+                   paths={"heave": ("floor/pad",)}, jitter=False)
+    res = run(refcar.measured_table(case), "ballast:51", Settings(n_bootstrap=3))
+    assert judge_answer(case, res) in ("exact", "alternative"), res["verdict"]
+    if set(res["effects"]) != {"parameter:tyre_stiffness", "tyre_damping"}:
+        alt = [a for a in res["alternative_explanations"]
+               if set(a["effects"]) == {"parameter:tyre_stiffness", "tyre_damping"}]
+        assert alt and abs(alt[0]["d_bic_behind"]) <= AMBIGUITY_DBIC, res["verdict"]
+        assert "parameter:tyre_stiffness + tyre_damping" in res["verdict"]
+
+
+def test_a_swap_asks_what_the_rest_leaves_when_refitted_without_the_effect():
+    """A 35.5 kg seat frame on mounts 12x the cushion's stiffness with tyre dampers of 158 / 361 N s/m,
+    human occupant, heave on three paths with phase, 3.2 % noise (draw 5 of the bench's seed).  The
+    search ends at the seat with a front-tyre-stiffness drift, the seat's form bent (its centre on its
+    bound).  Without the drift, the seat held at the values fitted beside it leaves a residual on the
+    seat path alone, whose fingerprint rules out every body effect, the tyre damper included; the seat
+    refitted without the drift leaves one on the body paths too.  A swap must screen what either
+    residual admits: the tyre damper then replaces the drift (BIC lower by about 12) and the answer is
+    the truth."""
+    from .suite import judge_answer
+
+    effects = [car.Hidden("seat", "frame_under_cushion", {"mass_kg": 35.53155385742758,
+                                                          "stiffness_x_k5": 12.041193177345818,
+                                                          "damping_ratio": 0.22325371363638447,
+                                                          "gyration_pitch_m": 0.375963417905699,
+                                                          "gyration_roll_m": 0.3907908297572815}),
+               car.Hidden("tyre_damping", "per_axle", {"front_ns_m": 158.41367424404174,
+                                                       "rear_ns_m": 361.2530466515112})]
+    case = replace(_heave_case(effects, "human", 0.03150919923103248, 441193747), with_phase=True, jitter=False)
+    res = run(refcar.measured_table(case), "human", Settings(n_bootstrap=3))
+    assert judge_answer(case, res) == "exact", res["verdict"]
