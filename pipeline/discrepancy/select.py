@@ -33,8 +33,9 @@ one, not as the vehicle); they compete on the same footing.
 3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
    more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
    on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
-   strength on its boundary and nuisance parameters undefined when it is absent), and the held-out
-   part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies).  The
+   strength on its boundary and nuisance parameters undefined when it is absent), the held-out
+   part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies), and its
+   strength has not run to "absent" at the explanation's fit (:func:`_switched_off`).  The
    replicates stop early once the decision cannot be in doubt: as soon as one replicate's improvement
    reaches the effect's own (it fails), or after ``BOOTSTRAP_FIRST`` replicates when its removal costs
    more than ``BOOTSTRAP_DECISIVE`` times both the analytic threshold and every replicate so far (a
@@ -448,6 +449,14 @@ def _strength_established(mine: list[dict]) -> bool:
     return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
 
 
+def _switched_off(e: Effect, mine: list[dict]) -> bool:
+    """Whether every strength parameter of effect ``e`` (its parameters ``mine`` at a fit) is within 0.01
+    of "absent" in fit coordinates: the data have switched the form off."""
+    z_absent = _to_z(e, e.absent)
+    strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
+    return bool(strong) and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong)
+
+
 def _bent(e: Effect, mine: list[dict]) -> list[str]:
     """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``), empty if it fits: its
     strength ran to "absent", or to the bound far from it, or a parameter the data constrain ended on
@@ -455,7 +464,7 @@ def _bent(e: Effect, mine: list[dict]) -> list[str]:
     z_absent = _to_z(e, e.absent)
     out = []
     strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
-    if strong and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong):
+    if _switched_off(e, mine):
         out.append("its strength ran to 'absent' (" + ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
     bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
             and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
@@ -775,10 +784,18 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
 def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list, n_pool: int) -> tuple[Node, dict]:
     """The expensive checks of each effect of the chosen explanation, the others held in the model: its
     removal (the rest refitted) costs more than the significance threshold (analytic Bonferroni and the
-    parametric bootstrap), the held-out part's chi2 falls with it.  A failing effect is dropped (the
-    weakest first) and the rest checked again.  Returns the confirmed node and each effect's evidence."""
+    parametric bootstrap), the held-out part's chi2 falls with it, and its strength has not run to
+    "absent" at the explanation's own fit (a form the data have switched off is not a name, however
+    much the rest refitted without it lose: the search kept it at another fit).  A failing effect is
+    dropped (the weakest first) and the rest checked again.  Returns the confirmed node and each
+    effect's evidence."""
     while True:
         evidence, failed = {}, []
+        if not best.effects:   # every effect dropped
+            return best, {}
+        # the explanation's own fit (its Jacobian, no model solved: the rest of the workflow unchanged)
+        at_fit = best.fit if best.fit is not None and best.fit.n_fixed == 0 else _as_fit(prob, best.effects)
+        iv = intervals(at_fit, prob.N - len(at_fit.z))
         for e, v in best.effects:
             others = [x for x in best.effects if x[0] is not e]
             without = _refit(prob, others, settings)
@@ -795,6 +812,10 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
                 why.append(f"removing it costs d_chi2 = {d_chi2:.1f}, not above the threshold {thr:.1f}")
             if not ho["passed"]:
                 why.append("held-out gap did not fall")
+            mine = [p for p in iv if p["effect"] == e.name]
+            if _switched_off(e, mine):
+                why.append("its strength ran to 'absent' at the explanation's fit ("
+                           + ", ".join(f"{p['name']}={p['value']:.4g}" for p in mine if p["strength"]) + ")")
             small = _within_tolerance(e, v)
             if small:
                 why.append(small)

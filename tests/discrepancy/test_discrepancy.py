@@ -608,3 +608,24 @@ def test_a_swap_asks_what_the_rest_leaves_when_refitted_without_the_effect():
     case = replace(_heave_case(effects, "human", 0.03150919923103248, 441193747), with_phase=True, jitter=False)
     res = run(refcar.measured_table(case), "human", Settings(n_bootstrap=3))
     assert judge_answer(case, res) == "exact", res["verdict"]
+
+
+def test_an_effect_whose_strength_ran_to_absent_at_the_explanations_fit_fails_its_confirmation(ctx, skeleton):
+    """A hidden 140 kg powertrain at 13 Hz, and an explanation holding it at its true values with a tyre
+    damper at "absent" beside it.  The confirmation must drop the tyre damper and say that its strength
+    ran to "absent" at the explanation's fit (on the bench, friction on 14 paths was answered with a
+    powertrain of 2.4 kg and a top mount of tau 3e-12 s, both confirmed because the rest refitted
+    without them lost more than the threshold), and keep the powertrain."""
+    from pipeline.discrepancy import select as SEL
+
+    pt, td = C.get_effect("powertrain_mode", ctx), C.get_effect("tyre_damping", ctx)
+    truth = (pt, (140.0, 13.0, 0.1, 1.0, 60.0, 0.0))
+    prob = SEL.Problem(S.synthesise(ctx, [truth], skeleton, sigma=0.03, seed=5), "ballast:51")
+    effects = [truth, (td, tuple(td.absent))]
+    f = SEL._as_fit(prob, effects)
+    rejected = []
+    best, evidence = SEL._confirm(prob, SEL.Node(effects, f.chi2, f), SEL.Settings(n_bootstrap=0),
+                                  np.random.default_rng(0), rejected, 30)
+    assert [e.name for e, _ in best.effects] == ["powertrain_mode"]
+    (why,) = [r["reason"] for r in rejected if r["effect"] == "tyre_damping"]
+    assert "its strength ran to 'absent' at the explanation's fit" in why
