@@ -414,6 +414,24 @@ def candidate_library(ctx: Context) -> list[Effect]:
     return lib
 
 
+def merged_drift(a: str, b: str) -> str | None:
+    """The drift of a nominal parameter that scales together what drifts ``a`` and ``b`` (effect names,
+    ``parameter:<name>``) scale apart, None if there is none: ``parameter:damping`` for
+    ``parameter:front_damping`` and ``parameter:rear_damping`` (the same attribute of the two disjoint
+    sets of parts it covers, :data:`PARAMETERS`).  The pair nests it (both scales equal), so whether
+    front and rear differ is a one-parameter nested test."""
+    if not (a.startswith("parameter:") and b.startswith("parameter:")):
+        return None
+    pa, pb = PARAMETERS.get(a[len("parameter:"):]), PARAMETERS.get(b[len("parameter:"):])
+    if pa is None or pb is None or pa[0] != pb[0] or pa[2] != pb[2] or set(pa[1]) & set(pb[1]):
+        return None
+    union = set(pa[1]) | set(pb[1])
+    for name, (where, parts, attr) in PARAMETERS.items():
+        if where == pa[0] and attr == pa[2] and set(parts) == union:
+            return f"parameter:{name}"
+    return None
+
+
 REFERENCE_GAIN_BOUNDS = (0.7, 1 / 0.7)   # x true: a gross mis-calibration still inside
 
 

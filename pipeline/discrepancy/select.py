@@ -29,14 +29,16 @@ one, not as the vehicle); they compete on the same footing.
    The explanation of least BIC over every depth wins, then **backward elimination** drops any effect
    whose removal (the rest refitted) does not raise the BIC, and **swaps** replace one effect, or two
    of an explanation of at most three, by another candidate where that lowers the BIC (:func:`_swaps`,
-   :func:`_pair_swaps`).
+   :func:`_pair_swaps`); a structural effect is also "swapped" for itself, fitted afresh from its own
+   starts, which takes it out of a poor basin it was first fitted in.
 3. **Confirmation** (:func:`_confirm`): each effect of the winner, the others kept: its removal costs
    more than ``max(analytic, bootstrap)`` (the bootstrap: the largest improvement the effect achieves
    on ``n_bootstrap`` parametric replicates of the model without it plus noise, which calibrates for a
    strength on its boundary and nuisance parameters undefined when it is absent), the held-out
    part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies), and its
-   strength has not run to "absent" at the explanation's fit (:func:`_switched_off`).  The
-   replicates stop early once the decision cannot be in doubt: as soon as one replicate's improvement
+   strength has not run to "absent" at the explanation's fit (:func:`_switched_off`); a front and a
+   rear drift of one parameter that do not differ by more than the analytic threshold are merged into
+   the one drift of both (:func:`_merge_split_drifts`).  The replicates stop early once the decision cannot be in doubt: as soon as one replicate's improvement
    reaches the effect's own (it fails), or after ``BOOTSTRAP_FIRST`` replicates when its removal costs
    more than ``BOOTSTRAP_DECISIVE`` times both the analytic threshold and every replicate so far (a
    noise-only improvement that large would be a chi2_k tail beyond 1e-20); ``effects.json`` records
@@ -73,7 +75,8 @@ from scipy.optimize import least_squares
 from scipy.stats import chi2 as chi2_dist
 
 from . import fingerprints as fpmod
-from .candidates import ARTEFACT_NOTE, Context, Effect, calibration_candidates, candidate_library, kind
+from .candidates import (ARTEFACT_NOTE, Context, Effect, calibration_candidates, candidate_library, kind,
+                         merged_drift)
 from .evaluate import (FrictionStarts, calibration_rows, friction_defect, make_groups, predict, realise,
                        reference_factor)
 from .gap import estimate_noise, gap_summary, normalise, peak_errors, residual
@@ -104,6 +107,11 @@ AT_BOUND_Z = 0.005    # a parameter this close to a bound (fit coordinates, 0..1
 CONSTRAINED_SE_Z = 0.25  # ... and the data push it there when its standard error (same coordinates) is below this
 BOOTSTRAP_FIRST = 3       # replicates always run before the bootstrap may stop as decided ...
 BOOTSTRAP_DECISIVE = 20.0  # ... when the effect's removal costs this many times the largest threshold so far
+# The fit's forward-difference step, absolute in fit coordinates (0..1).  least_squares' own diff_step
+# is relative to |z|: near a lower bound (z ~ 1e-13, where the trust region leaves a parameter driven
+# there) its step falls below the model's round-off and the Jacobian column comes out 0, so a
+# parameter on its bound read as known exactly (standard error 0: "identified", "pushed there").
+JAC_STEP = 1e-4
 FIT_TOL = 1e-6            # least squares' relative ftol (xtol stays 1e-8): chi2 to 1e-6 (0.01 at chi2 1e4), far
 #                           below the criterion's margins (BIC differences of 6, thresholds of 10 and more)
 HELDOUT_NFEV = 20         # the held-out refits start at the full fit's values, a few steps from their optimum
@@ -274,6 +282,18 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
             rr = rr - project @ (project.T @ rr)
         return rr[sel]
 
+    def jac(z):
+        # forward differences of JAC_STEP, backward where that would leave the unit box; fun(z) itself
+        # is the last evaluation least_squares made (the vehicle's prediction is cached)
+        f0 = fun(z)
+        J = np.empty((f0.size, z.size))
+        for j in range(z.size):
+            h = JAC_STEP if z[j] + JAC_STEP <= 1.0 else -JAC_STEP
+            zj = z.copy()
+            zj[j] += h
+            J[:, j] = (fun(zj) - f0) / h
+        return J
+
     best = None
     nfev = 0
     seen, z0s = set(), []
@@ -289,7 +309,7 @@ def fit(prob: Problem, accepted: Sequence[tuple[Effect, Sequence[float]]], cand:
         z0s = [z0s[i] for i in np.argsort(c0, kind="stable")[:prescreen]]
     for z0 in z0s:
         try:
-            res = least_squares(fun, z0, bounds=(0.0, 1.0), method="trf", diff_step=1e-4, max_nfev=max_nfev,
+            res = least_squares(fun, z0, jac=jac, bounds=(0.0, 1.0), method="trf", max_nfev=max_nfev,
                                 x_scale=1.0, ftol=FIT_TOL)
         except (np.linalg.LinAlgError, ValueError):
             continue
@@ -773,22 +793,30 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
         behind, drop, node = min(swaps, key=lambda t: t[0])
         for e in drop:   # one entry per effect taken out (two for a two-for-one swap)
             together = "".join(f" with {x.name}" for x in drop if x is not e)
-            rejected.append({"step": "swap", "effect": e.name,
-                             "reason": f"swapped{together} for {node.added.name}: BIC lower by {-behind:.1f}"})
+            how = ("re-seated: fitted afresh from its own starts beside the rest" if node.added.name == e.name
+                   else f"swapped{together} for {node.added.name}")
+            rejected.append({"step": "swap", "effect": e.name, "reason": f"{how}: BIC lower by {-behind:.1f}"})
         best, more = _forward(prob, lib, settings, rejected, log, [node])
         kept += more
         best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
     return best, sorted(kept, key=lambda n: n.bic(lnN))
 
 
-def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list, n_pool: int) -> tuple[Node, dict]:
+def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list, lib: Sequence[Effect]) -> tuple[Node, dict]:
     """The expensive checks of each effect of the chosen explanation, the others held in the model: its
     removal (the rest refitted) costs more than the significance threshold (analytic Bonferroni and the
     parametric bootstrap), the held-out part's chi2 falls with it, and its strength has not run to
     "absent" at the explanation's own fit (a form the data have switched off is not a name, however
     much the rest refitted without it lose: the search kept it at another fit).  A failing effect is
-    dropped (the weakest first) and the rest checked again.  Returns the confirmed node and each
+    dropped (the weakest first) and the rest checked again.  When every effect passes, a front and a
+    rear drift of one parameter (:func:`.candidates.merged_drift`) must also differ: merged into the
+    one drift of both (the rest refitted), the chi2 rises by more than the analytic threshold of the one
+    parameter the split adds, or the merged drift replaces them and the rest is checked again (each
+    half's removal tests only whether that half differs from nominal; the search reaches a split and
+    its equivalent "drift + one half" alike, and a noise realisation can put the split ahead in BIC).
+    ``lib``: the candidates (their number is the Bonferroni pool).  Returns the confirmed node and each
     effect's evidence."""
+    n_pool = len(lib)
     while True:
         evidence, failed = {}, []
         if not best.effects:   # every effect dropped
@@ -823,16 +851,47 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
             if why:
                 failed.append((d_chi2, e, "; ".join(why)))
         if not failed:
-            return best, evidence
+            merged = _merge_split_drifts(prob, best, settings, lib, rejected)
+            if merged is None:
+                return best, evidence
+            best = merged
+            continue
         d_chi2, e, why = min(failed, key=lambda t: t[0])
         rejected.append({"step": "confirm", "effect": e.name, "reason": why, "evidence": evidence[e.name]})
         best = _refit(prob, [x for x in best.effects if x[0] is not e], settings)
 
 
+def _merge_split_drifts(prob: Problem, best: Node, settings: Settings, lib: Sequence[Effect],
+                        rejected: list) -> Node | None:
+    """The explanation with its least significant front/rear split of a drift merged into the one drift
+    of both (:func:`_confirm`), or None when every split present costs more than its threshold to merge."""
+    by_name = {e.name: e for e in lib}
+    trials = []
+    for (a, va), (b, vb) in itertools.combinations(best.effects, 2):
+        x = by_name.get(merged_drift(a.name, b.name) or "")
+        if x is None or x.name in best.names:
+            continue
+        start = tuple(math.sqrt(p * q) for p, q in zip(va, vb))   # between the two scales
+        rest = [t for t in best.effects if t[0] is not a and t[0] is not b]
+        node = _refit(prob, rest + [(x, start)], settings)
+        dof = a.k + b.k - x.k
+        thr = float(chi2_dist.isf(ALPHA_EFFECT / max(len(lib), 1), dof))
+        trials.append((node.chi2 - best.chi2, thr, a, b, x, node))
+    weak = [t for t in trials if t[0] <= t[1]]
+    if not weak:
+        return None
+    d_chi2, thr, a, b, x, node = min(weak, key=lambda t: t[0] - t[1])
+    for e, other in ((a, b), (b, a)):
+        rejected.append({"step": "confirm", "effect": e.name,
+                         "reason": f"merged with {other.name} into {x.name}: front and rear differ by d_chi2 = "
+                                   f"{d_chi2:.1f}, not above the threshold {thr:.1f}"})
+    return node
+
+
 def _swaps(prob: Problem, best: Node, drop: tuple, settings: Settings, lib: list) -> list[tuple]:
-    """The effects ``drop`` (one, or two: :func:`_pair_swaps`) swapped for each other compatible candidate
-    (the rest of the explanation kept): every candidate screened with the rest held but free to first
-    order (:func:`rest_basis`), the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  A candidate
+    """The effects ``drop`` (one, or two: :func:`_pair_swaps`) swapped for each other compatible candidate,
+    and one structural effect for itself (re-seated), the rest of the explanation kept: every candidate
+    screened with the rest held but free to first order (:func:`rest_basis`), the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  A candidate
     is compatible when it can produce the fingerprint of the rest's residual at its values, or of the
     rest refitted without ``drop`` (the rest fitted beside an effect has absorbed part of what a
     replacement would explain: a seat form bent to a tyre-stiffness drift leaves a residual on the seat
@@ -855,7 +914,14 @@ def _swaps(prob: Problem, best: Node, drop: tuple, settings: Settings, lib: list
     # screened, the nested comparison deciding
     open_pool = any(not fp["flagged"] for fp in fps)
     for a in lib:
-        if a.name in best.names or not (open_pool or any(fpmod.compatible(a, fp)[0] for fp in fps)):
+        # an effect "swapped" for itself is re-seated: fitted afresh from its own starts beside the rest.
+        # A form added to a node keeps the basin it was first fitted in as the search grows round it
+        # (on the small study a powertrain first fitted beside the wrong drift sat at 17 Hz, its offset
+        # on a bound, 39,000 in chi2 worse than at 10.5 Hz); structural forms only, whose several
+        # parameters have several basins (a drift's one scale is refitted by every joint fit)
+        reseat = len(drop) == 1 and a.name in dropped and kind(a) == "structural"
+        if not reseat and (a.name in best.names
+                           or not (open_pool or any(fpmod.compatible(a, fp)[0] for fp in fps))):
             continue
         try:
             f = fit(prob, others, a, max_nfev=settings.max_nfev, joint=False, prescreen=SCREEN_STARTS,
@@ -909,7 +975,7 @@ def _alternatives(prob: Problem, best: Node, e: Effect, settings: Settings, lib:
     fitting (:func:`_stands`); with each, its gap and the measurement that would separate it from ``e``."""
     out, levels = [], _levels(prob)
     for behind, a, node in _swaps(prob, best, (e,), settings, lib):
-        if behind > AMBIGUITY_DBIC:
+        if behind > AMBIGUITY_DBIC or a.name == e.name:   # e re-seated is e
             continue
         ok, iv = _stands(prob, node, a)
         if not ok:
@@ -969,7 +1035,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
     rejected: list[dict] = []
     baseline_gap = gap_summary(prob.d, prob.r([]), prob.sigma)
     best, kept = _search(prob, lib, settings, rejected, log)
-    best, confirm = _confirm(prob, best, settings, rng, rejected, len(lib)) if best.effects else (best, {})
+    best, confirm = _confirm(prob, best, settings, rng, rejected, lib) if best.effects else (best, {})
     lnN = math.log(prob.N)
     accepted = list(best.effects)
     final_fit = _as_fit(prob, accepted) if accepted else None

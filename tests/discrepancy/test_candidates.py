@@ -125,3 +125,15 @@ def test_suspension_seat_is_a_frame_on_soft_mounts_that_turns_with_the_floor(occ
     vals = seat_values(occupant, m, kx, zeta, 1.0, 0.01, 0.01)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
     assert worst(occupant, [], hidden) > 0.1
+
+
+def test_merged_drift_is_the_one_drift_covering_a_front_and_a_rear_half():
+    assert C.merged_drift("parameter:front_damping", "parameter:rear_damping") == "parameter:damping"
+    assert C.merged_drift("parameter:rear_tyre_stiffness", "parameter:front_tyre_stiffness") == "parameter:tyre_stiffness"
+    assert C.merged_drift("parameter:front_suspension_stiffness", "parameter:rear_suspension_stiffness") == \
+        "parameter:suspension_stiffness"
+    # different attributes, overlapping parts, no parameter of both, or not drifts: nothing to merge into
+    assert C.merged_drift("parameter:front_damping", "parameter:rear_suspension_stiffness") is None
+    assert C.merged_drift("parameter:damping", "parameter:front_damping") is None
+    assert C.merged_drift("parameter:front_unsprung_mass", "parameter:rear_unsprung_mass") is None
+    assert C.merged_drift("tyre_damping", "parameter:damping") is None

@@ -625,7 +625,54 @@ def test_an_effect_whose_strength_ran_to_absent_at_the_explanations_fit_fails_it
     f = SEL._as_fit(prob, effects)
     rejected = []
     best, evidence = SEL._confirm(prob, SEL.Node(effects, f.chi2, f), SEL.Settings(n_bootstrap=0),
-                                  np.random.default_rng(0), rejected, 30)
+                                  np.random.default_rng(0), rejected, C.candidate_library(ctx))
     assert [e.name for e, _ in best.effects] == ["powertrain_mode"]
     (why,) = [r["reason"] for r in rejected if r["effect"] == "tyre_damping"]
     assert "its strength ran to 'absent' at the explanation's fit" in why
+
+
+@pytest.mark.parametrize("front, rear, merged", [(1.4, 1.4, True), (1.4, 1.0, False)])
+def test_a_front_and_rear_drift_that_do_not_differ_are_merged_at_confirmation(ctx, skeleton, front, rear, merged):
+    """All dampers 40 % stronger, offered as a front and a rear drift: each half's removal costs far
+    more than the threshold, yet the two do not differ beyond noise, so the confirmation merges them
+    into parameter:damping and says why; front dampers alone 40 % stronger stay split (merging them
+    costs thousands in chi2)."""
+    from pipeline.discrepancy import select as SEL
+
+    fd, rd = C.get_effect("parameter:front_damping", ctx), C.get_effect("parameter:rear_damping", ctx)
+    truth = [(fd, (front,)), (rd, (rear,))]
+    prob = SEL.Problem(S.synthesise(ctx, truth, skeleton, sigma=0.03, seed=4), "ballast:51")
+    f = SEL.fit(prob, truth, None)
+    rejected = []
+    best, _ = SEL._confirm(prob, SEL.Node(list(f.effects), f.chi2, f), SEL.Settings(n_bootstrap=0),
+                           np.random.default_rng(0), rejected, C.candidate_library(ctx))
+    names = sorted(e.name for e, _ in best.effects)
+    if merged:
+        assert names == ["parameter:damping"]
+        assert best.effects[0][1][0] == pytest.approx(1.4, abs=0.02)
+        why = [r["reason"] for r in rejected if r["effect"] == "parameter:front_damping"]
+        assert why and "merged with parameter:rear_damping into parameter:damping" in why[0]
+    else:
+        assert names == ["parameter:front_damping"]   # the rear at nominal fails its own removal test
+        assert not any("merged" in r["reason"] for r in rejected)
+
+
+def test_an_effect_stuck_in_a_poor_basin_is_re_seated_by_the_swaps(ctx, skeleton):
+    """A hidden 140 kg powertrain at 13 Hz, and an explanation holding a powertrain refitted from a start
+    in the wrong basin (60 kg at 6 Hz: it stays near 17 Hz, its damping and offset on their bounds, chi2
+    tens of times noise).  The swaps must offer the powertrain "swapped" for itself, fitted afresh from
+    its own starts, far ahead in BIC and near the truth; the step's alternatives must not list it."""
+    from pipeline.discrepancy import select as SEL
+
+    pt = C.get_effect("powertrain_mode", ctx)
+    truth = (pt, (140.0, 13.0, 0.1, 1.0, 60.0, 0.0))
+    prob = SEL.Problem(S.synthesise(ctx, [truth], skeleton, sigma=0.03, seed=5), "ballast:51")
+    settings = SEL.Settings(n_bootstrap=0)
+    stuck = SEL._refit(prob, [(pt, (60.0, 6.0, 0.3, 0.5, 8.0, 0.1))], settings)
+    assert stuck.chi2 > 10 * prob.N    # the premise: a poor basin, noise alone is chi2 ~ N
+    lib = C.candidate_library(ctx)
+    (behind, node), = [(b, n) for b, a, n in SEL._swaps(prob, stuck, (pt,), settings, lib) if a.name == pt.name]
+    assert behind < -10 * prob.N
+    m, f = node.fit.values("powertrain_mode")[:2]
+    assert m == pytest.approx(140.0, rel=0.05) and f == pytest.approx(13.0, rel=0.02)
+    assert "powertrain_mode" not in [a["effect"] for a in SEL._alternatives(prob, stuck, pt, settings, lib)]

@@ -273,8 +273,9 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     """`all` ran the workflow on the small study's characterisation (ballast 51 kg): without the manifest it
     names the powertrain and the seat frame the truth car has (pipeline/simulate/params/truth.toml), the
     powertrain's frequency near the truth's mounts, and the gap shrinks; a form the answer's fit bent is
-    said to be; the HTML report has the section.  (With four effects allowed the answer is partial and
-    its seat frame ends on the 40 kg bound of its mass; the truth car's frame is 14 kg.)"""
+    said to be; the HTML report has the section.  (With four effects allowed the answer is partial: the
+    powertrain, the seat frame (21 kg; the truth car's is 14 kg), a tyre-stiffness drift and friction.
+    Its powertrain, first fitted beside the wrong drift, sat at 17 Hz until the swaps re-seated it.)"""
     doc = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
     assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
     truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
@@ -282,8 +283,8 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     # the candidate's bounce frequency (body held still) against the truth's two mounts together
     f_truth = ((truth["front_mount_stiffness"] + truth["rear_mount_stiffness"]) / truth["mass"]) ** 0.5 / (2 * math.pi)
     assert abs(pt["f_pt"] - f_truth) < 0.1 * f_truth
-    # within the four effects allowed here the gap falls to about a quarter (0.47 -> 0.12 measured); the
-    # default study, with six, comes to 1.9 x noise (see the README's discrepancy section)
+    # within the four effects allowed here the gap falls to under a tenth (0.47 -> 0.039 measured, 4.8 x
+    # noise); the default study, with six, comes to about noise (see the README's discrepancy section)
     assert doc["final_gap"]["gap"] < 0.4 * doc["baseline_gap"]["gap"]
     # a named effect whose form the answer's joint fit bent (a parameter the data constrain on a bound of
     # its range that is not a limit the form may end on) is said to be so, in effects.json and the verdict
