@@ -38,11 +38,11 @@ one, not as the vehicle); they compete on the same footing.
    part's chi2 falls with it (each amplitude level in turn, else even/odd frequencies), and its
    strength has not run to "absent" at the explanation's fit (:func:`_switched_off`); a front and a
    rear drift of one parameter that do not differ by more than the analytic threshold are merged into
-   the one drift of both (:func:`_merge_split_drifts`).  The replicates stop early once the decision cannot be in doubt: as soon as one replicate's improvement
-   reaches the effect's own (it fails), or after ``BOOTSTRAP_FIRST`` replicates when its removal costs
-   more than ``BOOTSTRAP_DECISIVE`` times both the analytic threshold and every replicate so far (a
-   noise-only improvement that large would be a chi2_k tail beyond 1e-20); ``effects.json`` records
-   how many ran and why they stopped.
+   the one drift of both (:func:`_merge_split_drifts`).  The replicates stop early once the decision
+   cannot be in doubt: as soon as one replicate's improvement reaches the effect's own (it fails), or
+   after ``BOOTSTRAP_FIRST`` replicates when its removal costs more than ``BOOTSTRAP_DECISIVE`` times
+   both the analytic threshold and every replicate so far (a noise-only improvement that large would
+   be a chi2_k tail beyond 1e-20); ``effects.json`` records how many ran and why they stopped.
    **Friction in the time domain**: the describing function behind ``suspension_friction`` assumes a
    sinusoidal strut extension, and a strut that sticks for part of each cycle is off that (against the
    reference car's rigid struts: 2.3 % rms and 10.5 % at worst on |H|), more than a good rig's noise,
@@ -608,11 +608,17 @@ def _within_tolerance(e: Effect, values) -> str | None:
             f"(+-{100 * DRIFT_TOLERANCE:.0f} %)")
 
 
+def _analytic_threshold(n_pool: int, dof: int) -> float:
+    """The chi2 improvement that ``dof`` more free parameters must exceed: the chi2_dof quantile at
+    :data:`ALPHA_EFFECT` Bonferroni-corrected for ``n_pool`` candidates tried."""
+    return float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), dof))
+
+
 def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
     """The cheap checks of one candidate added to ``parent`` (reasons it fails, and the evidence)."""
     lnN = math.log(prob.N)
     d_chi2 = parent.chi2 - f.chi2
-    analytic = float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), e.k))
+    analytic = _analytic_threshold(n_pool, e.k)
     ev = {"d_chi2": d_chi2, "d_bic": d_chi2 - e.k * lnN, "analytic_threshold": analytic,
           "fingerprint": fp["kinds"], "scope": fp["scope"], "flagged": fp["flagged"]}
     reasons = []
@@ -802,7 +808,8 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     return best, sorted(kept, key=lambda n: n.bic(lnN))
 
 
-def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list, lib: Sequence[Effect]) -> tuple[Node, dict]:
+def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
+             lib: Sequence[Effect]) -> tuple[Node, dict]:
     """The expensive checks of each effect of the chosen explanation, the others held in the model: its
     removal (the rest refitted) costs more than the significance threshold (analytic Bonferroni and the
     parametric bootstrap), the held-out part's chi2 falls with it, and its strength has not run to
@@ -828,7 +835,7 @@ def _confirm(prob: Problem, best: Node, settings: Settings, rng, rejected: list,
             others = [x for x in best.effects if x[0] is not e]
             without = _refit(prob, others, settings)
             d_chi2 = without.chi2 - best.chi2
-            analytic = float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), e.k))
+            analytic = _analytic_threshold(n_pool, e.k)
             ho = _heldout(prob, without.effects, e, best.fit)
             bs = (_bootstrap(prob, without.effects, e, settings, rng, fitted=tuple(v), d_chi2=d_chi2,
                              analytic=analytic) if settings.n_bootstrap > 0 else {"max": 0.0})
@@ -875,7 +882,7 @@ def _merge_split_drifts(prob: Problem, best: Node, settings: Settings, lib: Sequ
         rest = [t for t in best.effects if t[0] is not a and t[0] is not b]
         node = _refit(prob, rest + [(x, start)], settings)
         dof = a.k + b.k - x.k
-        thr = float(chi2_dist.isf(ALPHA_EFFECT / max(len(lib), 1), dof))
+        thr = _analytic_threshold(len(lib), dof)
         trials.append((node.chi2 - best.chi2, thr, a, b, x, node))
     weak = [t for t in trials if t[0] <= t[1]]
     if not weak:
@@ -891,13 +898,14 @@ def _merge_split_drifts(prob: Problem, best: Node, settings: Settings, lib: Sequ
 def _swaps(prob: Problem, best: Node, drop: tuple, settings: Settings, lib: list) -> list[tuple]:
     """The effects ``drop`` (one, or two: :func:`_pair_swaps`) swapped for each other compatible candidate,
     and one structural effect for itself (re-seated), the rest of the explanation kept: every candidate
-    screened with the rest held but free to first order (:func:`rest_basis`), the closest :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  A candidate
-    is compatible when it can produce the fingerprint of the rest's residual at its values, or of the
-    rest refitted without ``drop`` (the rest fitted beside an effect has absorbed part of what a
-    replacement would explain: a seat form bent to a tyre-stiffness drift leaves a residual on the seat
-    paths alone, which rules out a tyre damper, until it is refitted on its own).  Returns
-    (BIC behind the explanation, candidate, its node), behind < 0 meaning the swap is better.  Cached on the
-    problem (the search's last round and the report's alternatives ask the same)."""
+    screened with the rest held but free to first order (:func:`rest_basis`), the closest
+    :data:`MAX_ALTERNATIVE_REFITS` refitted jointly.  A candidate is compatible when it can produce the
+    fingerprint of the rest's residual at its values, or of the rest refitted without ``drop`` (the
+    rest fitted beside an effect has absorbed part of what a replacement would explain: a seat form
+    bent to a tyre-stiffness drift leaves a residual on the seat paths alone, which rules out a tyre
+    damper, until it is refitted on its own).  Returns (BIC behind the explanation, candidate, its
+    node), behind < 0 meaning the swap is better.  Cached on the problem (the search's last round and
+    the report's alternatives ask the same)."""
     dropped = {x.name for x in drop}
     key = (tuple((x.name, tuple(np.round(v, 9))) for x, v in best.effects), tuple(sorted(dropped)))
     if key in prob.swap_cache:
