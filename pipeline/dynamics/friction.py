@@ -321,8 +321,9 @@ def _integrate(asm: Assembled, pads, B: int, n: int, fs: float, elements: Sequen
         Y[rows] = block[:j1 + 1 - start] @ CyT + uu @ DuT + vv @ DvT + aa @ DwT + Fo[rows] @ DfT
         block[0] = s
         start = j1
-    out = {o: Y[:, :, i].T.copy() for i, o in enumerate(names)}
-    return FrictionResponse(out, Fo.transpose(1, 0, 2).copy(), E.transpose(1, 0, 2).copy(), worst)
+    # transposed views, not copies: copying these (n, B, p) arrays took a fifth of a sine batch's time
+    out = {o: Y[:, :, i].T for i, o in enumerate(names)}
+    return FrictionResponse(out, Fo.transpose(1, 0, 2), E.transpose(1, 0, 2), worst)
 
 
 def jenkins_sine_response(asm: Assembled, elements: Sequence[JenkinsElement], patterns, f_hz, outputs: Sequence[str],
