@@ -115,6 +115,20 @@ def test_friction_converges_in_the_step():
     assert np.max(np.abs(coarse[:, i] / fine[:, i] - 1)) < 0.005
 
 
+def test_friction_is_converged_to_coulomb_in_the_regularisation():
+    """The tanh law's v0 is numerics: halving it moves the floor's heave (a measured response) by < 0.5 %
+    where the creep it allows shows most, pitch runs at the lowest level, 20 mm/s (measured: 0.18 %;
+    at the first v0 of 1 mm/s, 3.1 %)."""
+    model = car.build_model("ballast:51", [car.Hidden("friction", "coulomb", {"front_n": 219.0, "rear_n": 82.0})])
+    f = np.array([1.0, 3.0, 6.0, 10.0, 15.0, 20.0])
+    amp = refcar.pad_amplitude_m(f, 20.0)
+    pattern = np.tile(car.MODES["pitch"], (f.size, 1))
+    X = timedomain.sine_runs(model, pattern, f, amp).at(1)[0]
+    X_half = timedomain.sine_runs(model, pattern, f, amp, v0=timedomain.FRICTION_V0 / 2).at(1)[0]
+    floor = model.outputs["floor"].a
+    assert np.max(np.abs(np.log(np.abs((X @ floor) / (X_half @ floor))))) < 0.005
+
+
 def test_friction_table_comes_from_the_time_domain():
     effect = car.Hidden("friction", "coulomb", {"front_n": 150.0, "rear_n": 150.0})
     case = refcar.Case(effects=[effect], kind="effect", occupant="ballast:51", modes=("heave",),

@@ -3,23 +3,34 @@
 Friction law
 ------------
 Each strut carries a Coulomb force of magnitude ``F`` (N) against its extension rate ``v``
-(m/s), regularised as ``-F tanh(v / v0)`` with ``v0 = 1 mm/s`` (:data:`FRICTION_V0`).  It acts
+(m/s), regularised as ``-F tanh(v / v0)`` with ``v0 = 0.05 mm/s`` (:data:`FRICTION_V0`).  It acts
 in parallel with the strut's damper, so its generalised force is ``g (-F tanh(g.q' / v0))``,
 ``g`` the strut's extension gradient.  Cars with a massless DOF (the top-mount variants) are not
 integrated: there the friction would act on the rate of a massless node, an implicit constraint
 this integrator does not take, so the top-mount class is never paired with friction.
 
+The regularisation is numerics, not physics: while a strut "sticks" the law lets it creep as a
+damper of ``F / v0`` in parallel with its own, and ``v0`` must be small enough for that creep not
+to show.  Measured (ballast, 219 / 82 N front / rear, 0.5-20 Hz, against ``v0`` = 0.01 mm/s at a
+quarter of the step): with ``v0`` = 1 mm/s (this module's first value) the body's heave in pitch
+runs at 20 mm/s was 16 % off the Coulomb limit (0.157 in ln), and 2.7 % in heave runs; at 0.1 mm/s,
+2.0 % and 0.3 %; at 0.05 mm/s with the 0.5 ms step, 0.9 % and 0.14 % (and 0.5 %, 0.1 % at 80 mm/s).
+At 1 mm/s the creep's extra dissipation was a form the workflow's Jenkins friction (an elastic
+stick) cannot take, and a small tyre damper or damping drift took it instead (bench draw 32 of
+seed 2026: the truth's set left chi2 1,961 for 1,680 points, 1,638 at 0.1 mm/s).
+
 Integrator
 ----------
 First-order form ``y = (q, q')``, ``y' = A y + b(t) + G_f phi(v)``, ``v = G_v^T y`` (the four
 strut rates).  Trapezoidal rule (for the linear part the same as Newmark's average-acceleration
-method: A-stable, second order, no numerical damping) with a fixed step ``h`` (1 ms):
+method: A-stable, second order, no numerical damping) with a fixed step ``h`` (0.5 ms; at 1 ms
+the sharper law's stick-slip switch cost 3 % in pitch runs at 80 mm/s):
 ``y1 = P y0 + (h/2) S (b0 + b1) + (h/2) S G_f (phi0 + phi1)``, ``S = (I - h A/2)^-1``,
 ``P = S (I + h A/2)``.  The implicit friction ``phi1`` enters only through the four strut rates,
 so each step solves ``v1 = v_pred + W phi(v1)``, ``W = G_v^T (h/2) S G_f`` (4 x 4), by Newton's
 method with the diagonal of the Jacobian (the struts' coupling through the body over one step is
 a few per cent of their own terms, so the iteration contracts fast): one update from the linearly
-extrapolated rate, then updates of the rows whose residual exceeds 1e-6 m/s (1e-3 v0; the
+extrapolated rate, then updates of the rows whose residual exceeds 1e-3 v0 (the
 friction force is then right to 1e-3 F).  An iterate that would cross v = 0 is set to 0 (from
 there Newton converges monotonically on this monotone residual with its one inflection at 0).
 All runs of a batch (modes, levels, frequencies) advance together as rows of one array.
@@ -29,8 +40,8 @@ state under a sampled sine of frequency ``wd`` is the continuous response at
 ``w = (2/h) tan(wd h / 2)``.  Each run is driven at ``wd = (2/h) arctan(w h / 2)`` (and the pad
 rate that drives the tyre dampers uses ``w`` in place of ``wd``), which makes the linear part's
 steady state exact at the nominal ``w``; the friction part keeps the rule's second-order error
-(measured: quartering h changes friction transmissibilities by < 0.4 % over 0.5-20 Hz at 120 N
-per strut and 40 mm/s).
+(measured on the body's heave, human occupant, 120 N per strut, 40 mm/s, heave and pitch runs over
+0.5-20 Hz: quartering h changes it by < 0.2 %, halving v0 by < 0.14 %).
 
 Signal processing
 -----------------
@@ -43,9 +54,9 @@ The complex amplitude of harmonic ``m`` of every DOF and of the input is
 partial first step interpolated linearly), so a steady ``Re(Y exp(i wd t))`` gives ``Y``: the
 convention of the frequency response.
 
-Cost (measured on a busy 2-core machine): a set of runs over 0.5-20 Hz takes 8,000
-steps; a friction table takes about 1.6 s for 40 runs (heave, one level) and 3-5 s for 160-480
-runs (four modes, one to three levels); without friction, 0.4 s for 160 runs.
+Cost (2-core machine): a set of runs over 0.5-20 Hz takes 16,000 steps; a friction table took
+3.4 s for 160 runs (four modes, one level) and 6.3 s for 480 (four modes, three levels).  Tables
+without friction come from the frequency response (:mod:`.tables`), not from here.
 """
 
 from __future__ import annotations
@@ -58,9 +69,9 @@ import numpy as np
 
 from .car import Model
 
-FRICTION_V0 = 1e-3      # m/s, tanh regularisation velocity of the Coulomb friction
-STEP_S = 1e-3           # s, integration step
-NEWTON_TOL = 1e-6       # m/s, residual of the strut rates (1e-3 v0)
+FRICTION_V0 = 5e-5      # m/s, tanh regularisation velocity of the Coulomb friction (see the module doc)
+STEP_S = 5e-4           # s, integration step
+NEWTON_TOL = 1e-3 * FRICTION_V0   # m/s, residual of the strut rates
 NEWTON_MAX = 50
 BLOCK = 256             # steps per block of the Fourier accumulation
 
