@@ -15,7 +15,7 @@ EXPECTED ?= tests/expected/summary_default_study.json
 STAGE_ARGS = --raw $(RAW) --out $(OUT) --reports $(REPORTS) $(if $(STRICT),--strict)
 JOBS_ARG = $(if $(JOBS),--jobs $(JOBS))
 
-.PHONY: all install raw extract metrics transmissibility ratings statistics predicted check model-report p20 report discrepancy test test-fast test-slow bench clean help
+.PHONY: all install raw extract metrics transmissibility ratings statistics predicted check model-report p20 report discrepancy test test-fast test-slow test-reference bench clean help
 
 # The stage targets follow the stage registry (pipeline/stages/registry.py: each stage's inputs and
 # outputs), checked by tests/stages/test_registry.py: a target depends on the stages whose tables it reads.
@@ -23,7 +23,7 @@ all: install raw extract metrics transmissibility ratings statistics predicted m
 	@echo "done: tables in $(OUT)/, reports in $(REPORTS)/"
 
 help:
-	@echo "make all | make test | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics predicted model-report discrepancy report)"
+	@echo "make all | make test | make test-reference | make bench | make check EXPECTED=file | make <stage> (extract metrics transmissibility ratings statistics predicted model-report discrepancy report)"
 
 $(VENV)/.installed: pyproject.toml
 	$(PYTHON) -m venv $(VENV)
@@ -102,7 +102,11 @@ test-fast: install
 	$(PY) -m pytest -q -m "not slow" -n auto --dist loadfile
 
 test-slow: install
-	$(PY) -m pytest -q -m slow -s
+	$(PY) -m pytest -q -m "slow and not reference" -s
+
+# The workflow on 40 draws from the independent reference car (about 14 minutes; not in `make test`)
+test-reference: install
+	$(PY) -m pytest -q -m reference -s tests/discrepancy/test_reference_suite_slow.py
 
 bench: install
 	$(PY) bench/bench_stages.py
