@@ -104,7 +104,7 @@ test-fast: install
 test-slow: install
 	$(PY) -m pytest -q -m "slow and not reference" -s
 
-# The workflow on 40 draws from the independent reference car (about 14 minutes; not in `make test`)
+# The workflow on 40 draws from the independent reference car (about 10 minutes; not in `make test`)
 test-reference: install
 	$(PY) -m pytest -q -m reference -s tests/discrepancy/test_reference_suite_slow.py
 
