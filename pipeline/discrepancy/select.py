@@ -790,6 +790,15 @@ def _search(prob: Problem, lib: list, settings: Settings, rejected: list, log) -
     best, more = _forward(prob, lib, settings, rejected, log, start)
     kept += more
     best = _settle_defect(prob, _backward(prob, best, settings, rejected), settings, log)
+    if FRICTION in best.names and prob.defect is not None:
+        # The search read its fingerprints (the cells it flagged, the gate of MIN_EXPLAINED) under the
+        # correction of its first friction fit, which can be far from the settled one (bench: ln|H| moved
+        # by 0.25): a second effect beside the friction can have been screened out against cells that
+        # were the old correction's error.  So the search goes on from the settled explanation.
+        more_best, more = _forward(prob, lib, settings, rejected, log, [best])
+        kept += more
+        if more_best is not best:
+            best = _settle_defect(prob, _backward(prob, more_best, settings, rejected), settings, log)
     for _ in range(MAX_SWAP_ROUNDS):
         swaps = [(b, (e,), node) for e, _ in best.effects for b, a, node in _swaps(prob, best, (e,), settings, lib)]
         swaps += [(b, pair, node) for b, pair, a, node in _pair_swaps(prob, best, settings, lib)]
