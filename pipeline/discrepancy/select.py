@@ -16,7 +16,8 @@ one, not as the vehicle); they compete on the same footing.
    ``scipy.optimize.least_squares`` 'trf', the model so far held), the ``joint_top`` best refitted
    jointly with the model so far, and kept when it passes the cheap checks (:func:`_plausible`):
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
-   its strength's 95 % interval excludes "absent"; not at the far bound; the form fits (its
+   its strength's 95 % interval excludes "absent", or holding the strength there (the rest of the
+   form free) costs more than the interval's chi2 quantile (:func:`strength_shown`); not at the far bound; the form fits (its
    strength did not run to "absent", no constrained parameter ends on a bound: :func:`_bent`);
    a drift (or calibration gain) is larger than its tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
    at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  The baseline's
@@ -66,7 +67,7 @@ from __future__ import annotations
 import itertools
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 import numpy as np
@@ -469,6 +470,51 @@ def _strength_established(mine: list[dict]) -> bool:
     return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
 
 
+def _held_absent(e: Effect) -> Effect | None:
+    """Effect ``e`` with its strength parameters held at "absent" and the rest of its form free (its
+    starts so pinned), or None when that is the baseline by construction: no other parameter, or a
+    strength whose "absent" is not the lower bound of a linear coordinate."""
+    if e.k == len(e.strength) or any(e.log[j] or e.absent[j] != e.bounds[j][0] for j in e.strength):
+        return None
+    bounds = list(e.bounds)
+    for j in e.strength:
+        lo, hi = bounds[j]
+        bounds[j] = (lo, lo + 1e-9 * (hi - lo))
+
+    def pin(s):
+        return tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(s))
+
+    return replace(e, bounds=tuple(bounds), starts=tuple(dict.fromkeys(pin(s) for s in e.starts)))
+
+
+def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev: int = 60) -> tuple[bool, dict | None]:
+    """Whether the data show effect ``e``'s strength at the fit ``f`` (its parameters ``mine``): the 95 %
+    interval from the Jacobian (:func:`intervals`) excludes "absent", or, where it does not, the
+    likelihood ratio does.  A linearised interval is a poor guide when the strength's direction is
+    correlated with the form's other parameters or meets a bound (a seat mass on one path: the interval
+    spans 0-40 kg while holding the mass at 0, the rest refitted, costs chi2 8.3).  So the form is
+    refitted with its strength held at "absent" and the rest of it, and the other effects of ``f``,
+    free (:func:`_held_absent`); the strength is shown when that costs more than the chi2 quantile at
+    95 % for the strength's parameters, scaled as the intervals are (by chi2 per degree of freedom
+    when above 1).  Returns (shown, the likelihood-ratio evidence or None when the interval decided)."""
+    if _strength_established(mine):
+        return True, None
+    held = _held_absent(e)
+    if held is None:
+        return False, None
+    others = [x for x in f.effects if x[0].name != e.name]
+    mine_v = f.values(e.name)
+    starts = [tuple(held.absent[j] if j in e.strength else x for j, x in enumerate(mine_v))] + list(held.starts)
+    try:
+        f0 = fit(prob, others, held, max_nfev=max_nfev, starts=starts, prescreen=SCREEN_STARTS)
+    except RuntimeError:
+        return False, None
+    scale = max(1.0, f.chi2 / max(prob.N - len(f.z), 1))
+    need = float(chi2_dist.isf(0.05, len(e.strength))) * scale
+    ev = {"chi2_strength_absent": f0.chi2, "d_chi2": f0.chi2 - f.chi2, "threshold": need}
+    return f0.chi2 - f.chi2 > need, ev
+
+
 def _switched_off(e: Effect, mine: list[dict]) -> bool:
     """Whether every strength parameter of effect ``e`` (its parameters ``mine`` at a fit) is within 0.01
     of "absent" in fit coordinates: the data have switched the form off."""
@@ -614,7 +660,8 @@ def _analytic_threshold(n_pool: int, dof: int) -> float:
     return float(chi2_dist.isf(ALPHA_EFFECT / max(n_pool, 1), dof))
 
 
-def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int) -> tuple[list[str], dict]:
+def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool: int,
+               max_nfev: int = 60) -> tuple[list[str], dict]:
     """The cheap checks of one candidate added to ``parent`` (reasons it fails, and the evidence)."""
     lnN = math.log(prob.N)
     d_chi2 = parent.chi2 - f.chi2
@@ -627,8 +674,13 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     if d_chi2 <= analytic:
         reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
-    if not _strength_established(mine):
-        reasons.append("95% interval of the strength parameter includes 'absent'")
+    shown, lr = strength_shown(prob, e, f, mine, max_nfev)
+    if lr is not None:
+        ev["strength_likelihood_ratio"] = lr
+    if not shown:
+        reasons.append("95% interval of the strength parameter includes 'absent'" +
+                       (f" and holding it there costs only d_chi2 = {lr['d_chi2']:.1f} "
+                        f"(needs {lr['threshold']:.1f})" if lr is not None else ""))
     reasons += [f"this form does not fit: {why}" for why in _bent(e, mine)]
     small = _within_tolerance(e, f.values(e.name))
     if small:
@@ -685,7 +737,7 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
         elif e.k >= FULL_STARTS_K:   # a resonance form on its own: from every one of its start points
             fj = fit(prob, [], e, max_nfev=settings.max_nfev)
             f = fj if fj.chi2 <= f.chi2 else f
-        reasons, ev = _plausible(prob, node, e, f, fp, len(pool))
+        reasons, ev = _plausible(prob, node, e, f, fp, len(pool), settings.max_nfev)
         if reasons:
             rejected.append({"step": depth, "after": sorted(node.names), "effect": e.name,
                              "reason": "; ".join(reasons), "evidence": ev})
@@ -977,7 +1029,8 @@ def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
     """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
     excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
     iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
-    ok = _strength_established(iv) and not _bent(a, iv) and not _within_tolerance(a, node.fit.values(a.name))
+    ok = (not _bent(a, iv) and not _within_tolerance(a, node.fit.values(a.name))
+          and strength_shown(prob, a, node.fit, iv)[0])
     return ok, iv
 
 
