@@ -32,7 +32,10 @@ Candidates (``candidate_library``):
   of gravity may lie ``cg_offset_x`` (m, -0.3..0.3, absent 0; negative:
   towards the backrest) fore or aft of the seat reference point, around which
   the cushion and the mounts stay, so its heave and pitch couple, as in a seat
-  whose backrest and recliner carry mass behind the cushion.  The frame's pitch and roll are the model's ``seat_pitch``
+  whose backrest and recliner carry mass behind the cushion.  Its strength is
+  the frame's mass and its mounts' compliance: a seat is there when either is
+  shown (a soft suspension seat seen on the floor alone shows its mount, not
+  its 7 kg); with both at 0 what is left is the cushion scaled, a drift.  The frame's pitch and roll are the model's ``seat_pitch``
   and ``seat_roll`` (the cushion triangle's angles); without the frame those
   paths read the floor's angles.  Fingerprint: a resonance of the
   seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
@@ -351,7 +354,7 @@ def candidate_library(ctx: Context) -> list[Effect]:
                ((0.0, 40.0), (0.0, 20.0), (0.05, 20.0), (0.2, 1000.0), (0.01, 1.2), (0.01, 1.2), (-0.3, 0.3)),
                (0.0, 0.0, 1.0, 1.0, 0.3, 0.3, 0.0),
                ("kg", "k5/k_mount", "x c5 k_m/k5", "x occupant's connection", "m", "m", "m"),
-               (0,), (False, "sqrt", True, True, True, True, False),
+               (0, 1), (False, "sqrt", True, True, True, True, False),
                starts=((12.0, 0.5, 1.0, 1.0, 0.3, 0.3, 0.0), (12.0, 1.5, 1.0, 1.0, 0.3, 0.3, 0.0),
                        (25.0, 1.0, 1.0, 1.0, 0.3, 0.3, 0.0), (6.0, 0.3, 2.0, 1.0, 0.3, 0.3, 0.0),
                        (15.0, 0.4, 3.0, 1.0, 0.6, 0.9, 0.0), (20.0, 1.0, 1.0, 10.0, 0.3, 0.3, 0.0),

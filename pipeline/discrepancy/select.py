@@ -473,8 +473,8 @@ def _strength_established(mine: list[dict]) -> bool:
 def _held_absent(e: Effect) -> Effect | None:
     """Effect ``e`` with its strength parameters held at "absent" and the rest of its form free (its
     starts so pinned), or None when that is the baseline by construction: no other parameter, or a
-    strength whose "absent" is not the lower bound of a linear coordinate."""
-    if e.k == len(e.strength) or any(e.log[j] or e.absent[j] != e.bounds[j][0] for j in e.strength):
+    strength whose "absent" is not the lower bound of a linear or square-root coordinate."""
+    if e.k == len(e.strength) or any(e.log[j] is True or e.absent[j] != e.bounds[j][0] for j in e.strength):
         return None
     bounds = list(e.bounds)
     for j in e.strength:
@@ -537,7 +537,10 @@ def _bent(e: Effect, mine: list[dict]) -> list[str]:
     if bent:
         out.append(", ".join(f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-"
                              f"{p['bounds'][1]:.4g})" for p in bent))
-    strong = [p for _, p in strong]
+    # a strength at its far bound is the form bent only where the data push it there (its standard
+    # error small, as for the other parameters): an unidentified seat mass on one path lands anywhere
+    # along its valley, 40 kg as well as 7
+    strong = [p for _, p in strong if p["se_z"] < CONSTRAINED_SE_Z]
     at_far = [p for p in strong if p["absent"] != p["bounds"][1] and p["z"] > 1 - AT_BOUND_Z
               or p["absent"] == p["bounds"][1] and p["z"] < AT_BOUND_Z]
     if e.log[0] is True and strong and (strong[0]["z"] > 1 - AT_BOUND_Z or strong[0]["z"] < AT_BOUND_Z):

@@ -466,6 +466,48 @@ def test_a_seat_seen_on_the_floor_alone_can_still_be_named_the_seat():
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
 
 
+def _suspension_seat_on_the_floor(noise: float, seed: int) -> refcar.Case:
+    """The 40-draw suite's suspension seat (7.2 kg on mounts 0.097 x k5, damping ratio 0.065) under the
+    human, seen on heave ``floor/pad`` alone at 80 mm/s."""
+    seat = car.Hidden("seat", "suspension_seat", {"mass_kg": 7.2, "stiffness_x_k5": 0.0966, "damping_ratio": 0.065})
+    return refcar.Case(effects=[seat], kind="effect", occupant="human", modes=("heave",),
+                       paths={"heave": ("floor/pad",)}, noise=noise, with_phase=False, with_coherence=False,
+                       velocity_levels_mm_s=(80.0,), jitter=True, frequencies=refcar.FREQUENCIES, seed=seed)
+
+
+def test_a_strength_the_interval_cannot_pin_is_shown_by_the_likelihood_ratio():
+    """On one path the seat's strength (its mass and its mounts' compliance) is correlated with its
+    other parameters: the intervals from the Jacobian span the whole 0-40 kg and 0-20 x, yet holding
+    both at 0 (the rest refitted: the cushion scaled) costs chi2 191, so the strength is shown.  On the
+    same path with no seat in the car the intervals span as much, holding the strength at 0 costs less
+    than the threshold, and the strength is not shown."""
+    from pipeline.discrepancy import select as SEL
+
+    for case, shown in ((_suspension_seat_on_the_floor(0.049, 1), True),
+                        (replace(_suspension_seat_on_the_floor(0.049, 14), effects=[], kind="null"), False)):
+        prob = Problem(refcar.measured_table(case), "human")
+        seat = C.get_effect("seat_cushion_mode", prob.ctx)
+        f = SEL.fit(prob, [], seat)
+        mine = [p for p in SEL.intervals(f, prob.N - len(f.z)) if p["effect"] == seat.name]
+        assert not SEL._strength_established(mine), mine[:2]   # the intervals alone cannot decide
+        ok, lr = SEL.strength_shown(prob, seat, f, mine)
+        assert lr is not None and ok is shown, (case.label, lr)
+        assert (lr["d_chi2"] > lr["threshold"]) is shown
+
+
+def test_a_seat_on_one_path_with_its_parameters_unidentified_is_named_and_says_so():
+    """The suspension seat on ``floor/pad`` alone at 4.9 % noise: the seat is named (it was left
+    "unexplained" at a gap of 3.0 x noise while its strength was its mass alone, judged by its interval
+    alone, and an unidentified mass that landed on its bound was taken for a bent form), the gap falls
+    to noise, and the verdict says that its mass is not identified.  Five noise draws."""
+    for seed in (1479175366, 1, 2, 3, 4):
+        res = run(refcar.measured_table(_suspension_seat_on_the_floor(0.049, seed)), "human", Settings(n_bootstrap=3))
+        assert res["effects"] == ["seat_cushion_mode"], (seed, res["verdict"])
+        assert "m_seat" in res["steps"][0]["not_identified"] and "not identified: m_seat" in res["verdict"]
+        assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"], seed
+
+
+
 def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     """The independent reference car with a suspension seat (12 kg on mounts 0.12 x k5) and its rear
     unsprung masses 12 % light, heave on three paths: the seat alone leaves a residual the omnibus test
