@@ -351,8 +351,15 @@ def intervals(fitres: Fit, dof: int, chi2_per_dof: float | None = None) -> list[
     """
     J = fitres.jac
     k = J.shape[1]
+    # From J's singular values, a direction the data do not move (below REST_RANK_TOL of the largest)
+    # given the variance of that floor, not pinv(J^T J)'s zero: with pinv a seat's radii and centre of
+    # gravity, with no seat mass to move, read as identified to the digit.
     try:
-        cov = np.linalg.pinv(J.T @ J)
+        _, sv, Vt = np.linalg.svd(J)
+        s = np.zeros(k)
+        s[:sv.size] = sv
+        floor = REST_RANK_TOL * (s[0] if s[0] > 0 else 1.0)
+        cov = (Vt.T / np.maximum(s, floor) ** 2) @ Vt
     except np.linalg.LinAlgError:
         cov = np.full((k, k), np.inf)
     scale = max(1.0, chi2_per_dof if chi2_per_dof is not None else fitres.chi2 / max(dof, 1))

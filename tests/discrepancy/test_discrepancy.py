@@ -495,6 +495,22 @@ def test_a_strength_the_interval_cannot_pin_is_shown_by_the_likelihood_ratio():
         assert (lr["d_chi2"] > lr["threshold"]) is shown
 
 
+def test_a_parameter_the_data_do_not_move_is_not_identified():
+    """Intervals from a Jacobian with one column the data do not move (a seat's radius with no seat
+    mass to turn): that parameter is not identified and its interval is its whole range (with the
+    pseudo-inverse of J^T J its variance was 0, so it read as identified to the digit); a column of
+    norm 40 in fit coordinates, orthogonal to the rest, has the analytic standard error 1/40."""
+    from pipeline.discrepancy import select as SEL
+
+    e = C.Effect("two", ("a", "b"), ((0.0, 10.0), (0.0, 10.0)), (0.0, 0.0), ("-", "-"), (0,), (False, False))
+    J = np.zeros((50, 2))
+    J[:, 0] = 40.0 / np.sqrt(50.0)
+    f = SEL.Fit([(e, (5.0, 5.0))], 40.0, np.array([0.5, 0.5]), J, 1)
+    a, b = SEL.intervals(f, dof=48)
+    assert a["se_z"] == pytest.approx(1 / 40) and a["identified"]
+    assert not b["identified"] and (b["low"], b["high"]) == (0.0, 10.0) and b["se_z"] > 1e3
+
+
 def test_a_seat_on_one_path_with_its_parameters_unidentified_is_named_and_says_so():
     """The suspension seat on ``floor/pad`` alone at 4.9 % noise: the seat is named (it was left
     "unexplained" at a gap of 3.0 x noise while its strength was its mass alone, judged by its interval
