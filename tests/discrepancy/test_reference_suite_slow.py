@@ -52,11 +52,10 @@ def test_no_draw_fails_and_no_null_is_given_a_name(suite, capsys):
 # Targets not yet reached on a suite, with the measurement: the test then xfails while exactly these are
 # short, and fails when another one is or when one of these is reached (then take it out of here).
 KNOWN_SHORT = {
-    40: {"truth_or_alternative_rate": "27 of 30 effect draws (90.0 %) on a25e9c9: a suspension seat on one "
-                                      "path left unexplained; a sprung-mass drift + a seat mass carrying the "
-                                      "buttocks named as the drift with a lower-torso damping drift; a 269 N s/m "
-                                      "tyre damper beside friction (14 paths, 1.4 % noise) not named (issue 10, "
-                                      "open)"},
+    40: {"truth_or_alternative_rate": "29 of 30 effect draws (96.7 %) on c79c3af and 08f218e: a sprung-mass "
+                                      "drift + a seat mass carrying the buttocks, on floor/pad alone, named as the "
+                                      "drift with a lower-torso damping drift at its bound; the truth's set is "
+                                      "9.1 behind in BIC (issue 10, open)"},
 }
 
 
