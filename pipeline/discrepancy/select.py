@@ -684,13 +684,6 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     if d_chi2 <= analytic:
         reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
-    shown, lr = strength_shown(prob, e, f, mine, max_nfev)
-    if lr is not None:
-        ev["strength_likelihood_ratio"] = lr
-    if not shown:
-        reasons.append("95% interval of the strength parameter includes 'absent'" +
-                       (f" and holding it there costs only d_chi2 = {lr['d_chi2']:.1f} "
-                        f"(needs {lr['threshold']:.1f})" if lr is not None else ""))
     reasons += [f"this form does not fit: {why}" for why in _bent(e, mine)]
     small = _within_tolerance(e, f.values(e.name))
     if small:
@@ -700,6 +693,20 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     if fp["flagged"] and expl["best"] < MIN_EXPLAINED:   # no cell flagged: the nested tests alone decide
         reasons.append(f"explains at most {expl['best']:.0%} of the excess chi2 of any flagged cell "
                        f"(needs {MIN_EXPLAINED:.0%})")
+    # The strength last: where its interval cannot tell, the likelihood ratio costs a refit of the form
+    # (with friction, of the time domain's corrected model too), which a candidate already rejected
+    # for another reason does not need: the decision is the same, only this reason is not measured.
+    if reasons and not _strength_established(mine):
+        reasons.append("95% interval of the strength parameter includes 'absent' (likelihood ratio not "
+                       "tried: rejected for the reasons before)")
+        return reasons, ev
+    shown, lr = strength_shown(prob, e, f, mine, max_nfev)
+    if lr is not None:
+        ev["strength_likelihood_ratio"] = lr
+    if not shown:
+        reasons.append("95% interval of the strength parameter includes 'absent'" +
+                       (f" and holding it there costs only d_chi2 = {lr['d_chi2']:.1f} "
+                        f"(needs {lr['threshold']:.1f})" if lr is not None else ""))
     return reasons, ev
 
 

@@ -495,6 +495,30 @@ def test_a_strength_the_interval_cannot_pin_is_shown_by_the_likelihood_ratio():
         assert (lr["d_chi2"] > lr["threshold"]) is shown
 
 
+def test_a_candidate_rejected_for_another_reason_is_not_refitted_for_its_strength(monkeypatch):
+    """The likelihood ratio of a strength the interval cannot pin costs a refit of the form; a candidate
+    the cheap checks already reject (here: no chi2 gained over its parent) is rejected without it, and
+    says so.  The decision is the one the likelihood ratio gives too: on this null it does not show the
+    strength (the test above)."""
+    from pipeline.discrepancy import select as SEL
+
+    case = replace(_suspension_seat_on_the_floor(0.049, 14), effects=[], kind="null")
+    prob = Problem(refcar.measured_table(case), "human")
+    seat = C.get_effect("seat_cushion_mode", prob.ctx)
+    f = SEL.fit(prob, [], seat)
+    fp = FP.fingerprint(prob.d, prob.r([]), prob.sigma, prob.H([]), prob.noise.dof)
+    parent = SEL.Node([], f.chi2)   # a parent as good as the candidate: its dBIC is negative
+
+    def refit(*args, **kwargs):
+        raise AssertionError("strength_shown refitted a candidate already rejected")
+
+    monkeypatch.setattr(SEL, "strength_shown", refit)
+    reasons, ev = SEL._plausible(prob, parent, seat, f, fp, 30)
+    assert any(r.startswith("information criterion") for r in reasons), reasons
+    assert reasons[-1].startswith("95% interval of the strength parameter includes 'absent' (likelihood ratio "
+                                  "not tried"), reasons
+    assert "strength_likelihood_ratio" not in ev
+
 def test_a_parameter_the_data_do_not_move_is_not_identified():
     """Intervals from a Jacobian with one column the data do not move (a seat's radius with no seat
     mass to turn): that parameter is not identified and its interval is its whole range (with the
