@@ -530,17 +530,47 @@ def _switched_off(e: Effect, mine: list[dict]) -> bool:
     return bool(strong) and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong)
 
 
-def _bent(e: Effect, mine: list[dict]) -> list[str]:
+def bound_demanded(prob: Problem, e: Effect, f: Fit, j: int, max_nfev: int = 60) -> tuple[bool, dict | None]:
+    """Whether the data push parameter ``j`` of effect ``e`` onto the bound it ends on at the fit ``f``:
+    held :data:`CONSTRAINED_SE_Z` inside it (fit coordinates), the rest of the form and the other
+    effects of ``f`` refitted from ``f``'s values, the chi2 rises by more than the chi2 quantile at 95 %
+    for one parameter, scaled as the intervals are (by chi2 per degree of freedom when above 1).  The
+    linearised standard error alone does not say it: it scales with the noise, so a parameter the data
+    barely move (a seat's fore-aft offset on one heave path, standard error 0.23 of its range at the
+    true noise, 0.32 at an estimate 1.5 x too high) read as pushed onto its bound at the one noise and
+    not at the other, and the true seat was called a bent form.  Returns (demanded, the evidence, or
+    None when the refit failed: then the bound counts as demanded, as before this test)."""
+    z = _to_z(e, f.values(e.name))
+    zj = z[j] - CONSTRAINED_SE_Z if z[j] > 0.5 else z[j] + CONSTRAINED_SE_Z
+    v = _from_z(e, [zj if i == j else zi for i, zi in enumerate(z)])
+    bounds = list(e.bounds)
+    lo, hi = bounds[j]
+    bounds[j] = (v[j], v[j] + 1e-9 * (hi - lo))
+    held = replace(e, bounds=tuple(bounds), starts=())
+    others = [x for x in f.effects if x[0].name != e.name]
+    try:
+        f1 = fit(prob, others, held, max_nfev=max_nfev, starts=[held.clip(v)])
+    except RuntimeError:
+        return True, None
+    scale = max(1.0, f.chi2 / max(prob.N - len(f.z), 1))
+    need = float(chi2_dist.isf(0.05, 1)) * scale
+    ev = {"parameter": e.params[j], "held_at": float(v[j]), "d_chi2": f1.chi2 - f.chi2, "threshold": need}
+    return f1.chi2 - f.chi2 > need, ev
+
+
+def _bent(e: Effect, mine: list[dict], prob: Problem | None = None, f: Fit | None = None) -> list[str]:
     """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``), empty if it fits: its
     strength ran to "absent", or to the bound far from it, or a parameter the data constrain ended on
-    a bound of its plausible range (the form is being bent to fit something else)."""
+    a bound of its plausible range (the form is being bent to fit something else); with the problem
+    and the fit ``f`` given, a bound counts only where the data demand it (:func:`bound_demanded`)."""
     z_absent = _to_z(e, e.absent)
     out = []
     strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
     if _switched_off(e, mine):
         out.append("its strength ran to 'absent' (" + ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
     bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
-            and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01]
+            and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01
+            and (prob is None or f is None or bound_demanded(prob, e, f, j)[0])]
     if bent:
         out.append(", ".join(f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-"
                              f"{p['bounds'][1]:.4g})" for p in bent))
@@ -684,7 +714,7 @@ def _plausible(prob: Problem, parent: Node, e: Effect, f: Fit, fp: dict, n_pool:
     if d_chi2 <= analytic:
         reasons.append(f"improvement d_chi2 = {d_chi2:.1f} below analytic threshold {analytic:.1f}")
     mine = [p for p in intervals(f, prob.N - len(f.z)) if p["effect"] == e.name]
-    reasons += [f"this form does not fit: {why}" for why in _bent(e, mine)]
+    reasons += [f"this form does not fit: {why}" for why in _bent(e, mine, prob, f)]
     small = _within_tolerance(e, f.values(e.name))
     if small:
         reasons.append(small)
@@ -1046,7 +1076,7 @@ def _stands(prob: Problem, node: Node, a: Effect) -> tuple[bool, list[dict]]:
     """Whether effect ``a`` at ``node``'s fit stands as an explanation's effect: its strength's interval
     excludes "absent", its form fits (no bound reached), it exceeds its tolerance.  With its parameters."""
     iv = [p for p in intervals(node.fit, prob.N - len(node.fit.z)) if p["effect"] == a.name]
-    ok = (not _bent(a, iv) and not _within_tolerance(a, node.fit.values(a.name))
+    ok = (not _bent(a, iv, prob, node.fit) and not _within_tolerance(a, node.fit.values(a.name))
           and strength_shown(prob, a, node.fit, iv)[0])
     return ok, iv
 
@@ -1146,7 +1176,7 @@ def run(data: pd.DataFrame, occupant: str, settings: Settings | None = None, *, 
         steps.append({"effect": e.name, "kind": kind(e), "description": e.description, "parameters": mine,
                       "not_identified": [p["name"] for p in mine if not p["identified"]],
                       # each form was checked when it was added; a later joint refit can still bend it
-                      "form_does_not_fit": _bent(e, mine),
+                      "form_does_not_fit": _bent(e, mine, prob, final_fit),
                       "alternatives": _alternatives(prob, best, e, settings, lib),
                       "partial": bool(partial and last),
                       "remaining": list(final_fp["flagged"]) if partial and last else [],

@@ -548,6 +548,40 @@ def test_a_seat_on_one_path_with_its_parameters_unidentified_is_named_and_says_s
 
 
 
+def test_a_bound_the_data_do_not_demand_does_not_bend_the_form():
+    """The same seat, noise draw 3, with coherence (the noise known: 4.9 %): the seat's fore-aft offset
+    ends on its bound 0.3 m with a standard error 0.23 of its range, under the 0.25 that read as "the
+    data push it there", and the true seat was rejected as a bent form ("unexplained", gap 2.75 x
+    noise); with the 0.25 estimated from smoothness (1.5 x too high) the same fit passed.  Held a
+    quarter of its range inside, the rest refitted, the offset costs less than chi2's 95 % quantile for
+    one parameter, so the seat is named; at the same fit a parameter the data pin (the cushion above
+    the seat mass, ``above_scale``: "identified" by its linearised interval) moved as far, the seat's
+    other parameters refitted, costs as little (they compensate), while the sprung mass, which the
+    body's resonance pins, held as far from nominal costs far more than its threshold."""
+    from pipeline.discrepancy import select as SEL
+
+    res = run(refcar.measured_table(replace(_suspension_seat_on_the_floor(0.049, 3), with_coherence=True)),
+              "human", Settings(n_bootstrap=3))
+    assert res["noise"]["method"] == "coherence"
+    assert res["effects"] == ["seat_cushion_mode"], res["verdict"]
+    assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
+    prob = res["_problem"]
+    f = SEL._as_fit(prob, res["_accepted"])
+    seat = res["_accepted"][0][0]
+    by_name = {p["name"]: p for p in SEL.intervals(f, prob.N - len(f.z))}
+    x, above = by_name["cg_offset_x"], by_name["above_scale"]
+    assert x["at_bound"] and x["se_z"] < SEL.CONSTRAINED_SE_Z
+    demanded, ev = SEL.bound_demanded(prob, seat, f, seat.params.index("cg_offset_x"))
+    assert not demanded and ev["d_chi2"] < ev["threshold"], ev
+    assert above["identified"]
+    demanded, ev = SEL.bound_demanded(prob, seat, f, seat.params.index("above_scale"))
+    assert not demanded, ev
+    drift = next(e for e in C.candidate_library(prob.ctx) if e.name == "parameter:sprung_mass")
+    at_nominal = SEL._as_fit(prob, [(drift, (1.0,))])
+    demanded, ev = SEL.bound_demanded(prob, drift, at_nominal, 0)
+    assert demanded and ev["d_chi2"] > 10 * ev["threshold"], ev
+
+
 def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     """The independent reference car with a suspension seat (12 kg on mounts 0.12 x k5) and its rear
     unsprung masses 12 % light, heave on three paths: the seat alone leaves a residual the omnibus test
