@@ -18,7 +18,7 @@ one, not as the vehicle); they compete on the same footing.
    dBIC > 0; improvement above the chi2_k quantile at ``ALPHA_EFFECT / n_candidates`` (Bonferroni);
    its strength's 95 % interval excludes "absent", or holding the strength there (the rest of the
    form free) costs more than the interval's chi2 quantile (:func:`strength_shown`); not at the far bound; the form fits (its
-   strength did not run to "absent", no constrained parameter ends on a bound: :func:`_bent`);
+   strength did not run to "absent", no parameter ends on a bound the data demand: :func:`_bent`, :func:`bound_demanded`);
    a drift (or calibration gain) is larger than its tolerance (:data:`DRIFT_TOLERANCE`, also checked at confirmation);
    at least ``MIN_EXPLAINED`` of the excess chi2 of a flagged (path, band) cell removed.  The baseline's
    residual consistent with noise (:func:`.fingerprints.null_check`) ends the search (the answer is

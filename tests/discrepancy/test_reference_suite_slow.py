@@ -52,7 +52,7 @@ def test_no_draw_fails_and_no_null_is_given_a_name(suite, capsys):
 # Targets not yet reached on a suite, with the measurement: the test then xfails while exactly these are
 # short, and fails when another one is or when one of these is reached (then take it out of here).
 KNOWN_SHORT = {
-    40: {"truth_or_alternative_rate": "29 of 30 effect draws (96.7 %) on c79c3af and 08f218e: a sprung-mass "
+    40: {"truth_or_alternative_rate": "29 of 30 effect draws (96.7 %) on c79c3af, 08f218e, da1b229: a sprung-mass "
                                       "drift + a seat mass carrying the buttocks, on floor/pad alone, named as the "
                                       "drift with a lower-torso damping drift at its bound; the truth's set is "
                                       "9.1 behind in BIC (issue 10, open)"},
