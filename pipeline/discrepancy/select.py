@@ -477,6 +477,21 @@ def _strength_established(mine: list[dict]) -> bool:
     return any(p["strength"] and not (p["low"] <= p["absent"] <= p["high"]) for p in mine)
 
 
+def _pinned(e: Effect, j: int, value: float) -> tuple[float, float]:
+    """Bounds holding parameter ``j`` of effect ``e`` at ``value``: a width of 1e-9 of its plausible
+    range, so the fit's coordinates stay defined."""
+    lo, hi = e.bounds[j]
+    return (value, value + 1e-9 * (hi - lo))
+
+
+def _lr_threshold(prob: Problem, f: Fit, dof: int) -> float:
+    """The rise in chi2 above the fit ``f`` that shows ``dof`` held parameters matter: the chi2 quantile
+    at 95 % for ``dof`` degrees of freedom, scaled as the intervals are (by chi2 per degree of freedom
+    of ``f`` when above 1)."""
+    scale = max(1.0, f.chi2 / max(prob.N - len(f.z), 1))
+    return float(chi2_dist.isf(0.05, dof)) * scale
+
+
 def _held_absent(e: Effect) -> Effect | None:
     """Effect ``e`` with its strength parameters held at "absent" and the rest of its form free (its
     starts so pinned), or None when that is the baseline by construction: no other parameter, or a
@@ -485,8 +500,7 @@ def _held_absent(e: Effect) -> Effect | None:
         return None
     bounds = list(e.bounds)
     for j in e.strength:
-        lo, hi = bounds[j]
-        bounds[j] = (lo, lo + 1e-9 * (hi - lo))
+        bounds[j] = _pinned(e, j, e.bounds[j][0])
 
     def pin(s):
         return tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(s))
@@ -516,8 +530,7 @@ def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev:
         f0 = fit(prob, others, held, max_nfev=max_nfev, starts=starts, prescreen=SCREEN_STARTS)
     except RuntimeError:
         return False, None
-    scale = max(1.0, f.chi2 / max(prob.N - len(f.z), 1))
-    need = float(chi2_dist.isf(0.05, len(e.strength))) * scale
+    need = _lr_threshold(prob, f, len(e.strength))
     ev = {"chi2_strength_absent": f0.chi2, "d_chi2": f0.chi2 - f.chi2, "threshold": need}
     return f0.chi2 - f.chi2 > need, ev
 
@@ -544,25 +557,23 @@ def bound_demanded(prob: Problem, e: Effect, f: Fit, j: int, max_nfev: int = 60)
     zj = z[j] - CONSTRAINED_SE_Z if z[j] > 0.5 else z[j] + CONSTRAINED_SE_Z
     v = _from_z(e, [zj if i == j else zi for i, zi in enumerate(z)])
     bounds = list(e.bounds)
-    lo, hi = bounds[j]
-    bounds[j] = (v[j], v[j] + 1e-9 * (hi - lo))
+    bounds[j] = _pinned(e, j, v[j])
     held = replace(e, bounds=tuple(bounds), starts=())
     others = [x for x in f.effects if x[0].name != e.name]
     try:
         f1 = fit(prob, others, held, max_nfev=max_nfev, starts=[held.clip(v)])
     except RuntimeError:
         return True, None
-    scale = max(1.0, f.chi2 / max(prob.N - len(f.z), 1))
-    need = float(chi2_dist.isf(0.05, 1)) * scale
+    need = _lr_threshold(prob, f, 1)
     ev = {"parameter": e.params[j], "held_at": float(v[j]), "d_chi2": f1.chi2 - f.chi2, "threshold": need}
     return f1.chi2 - f.chi2 > need, ev
 
 
-def _bent(e: Effect, mine: list[dict], prob: Problem | None = None, f: Fit | None = None) -> list[str]:
-    """Why effect ``e``'s form does not fit at a fit (its parameters ``mine``), empty if it fits: its
-    strength ran to "absent", or to the bound far from it, or a parameter the data constrain ended on
-    a bound of its plausible range (the form is being bent to fit something else); with the problem
-    and the fit ``f`` given, a bound counts only where the data demand it (:func:`bound_demanded`)."""
+def _bent(e: Effect, mine: list[dict], prob: Problem, f: Fit) -> list[str]:
+    """Why effect ``e``'s form does not fit at the fit ``f`` of ``prob`` (its parameters ``mine``),
+    empty if it fits: its strength ran to "absent", or to the bound far from it, or a parameter the
+    data constrain ended on a bound of its plausible range where the data demand that bound
+    (:func:`bound_demanded`): the form is being bent to fit something else."""
     z_absent = _to_z(e, e.absent)
     out = []
     strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
@@ -570,7 +581,7 @@ def _bent(e: Effect, mine: list[dict], prob: Problem | None = None, f: Fit | Non
         out.append("its strength ran to 'absent' (" + ", ".join(f"{p['name']}={p['value']:.4g}" for _, p in strong) + ")")
     bent = [p for j, p in enumerate(mine) if p["at_bound"] and not p["bound_ok"] and not p["strength"]
             and p["se_z"] < CONSTRAINED_SE_Z and abs(p["z"] - z_absent[j]) >= 0.01
-            and (prob is None or f is None or bound_demanded(prob, e, f, j)[0])]
+            and bound_demanded(prob, e, f, j)[0]]
     if bent:
         out.append(", ".join(f"{p['name']} ends on its bound ({p['value']:.4g} of {p['bounds'][0]:.4g}-"
                              f"{p['bounds'][1]:.4g})" for p in bent))

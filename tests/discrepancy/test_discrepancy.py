@@ -519,6 +519,7 @@ def test_a_candidate_rejected_for_another_reason_is_not_refitted_for_its_strengt
                                   "not tried"), reasons
     assert "strength_likelihood_ratio" not in ev
 
+
 def test_a_parameter_the_data_do_not_move_is_not_identified():
     """Intervals from a Jacobian with one column the data do not move (a seat's radius with no seat
     mass to turn): that parameter is not identified and its interval is its whole range (with the
@@ -547,15 +548,14 @@ def test_a_seat_on_one_path_with_its_parameters_unidentified_is_named_and_says_s
         assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"], seed
 
 
-
 def test_a_bound_the_data_do_not_demand_does_not_bend_the_form():
     """The same seat, noise draw 3, with coherence (the noise known: 4.9 %): the seat's fore-aft offset
     ends on its bound 0.3 m with a standard error 0.23 of its range, under the 0.25 that read as "the
     data push it there", and the true seat was rejected as a bent form ("unexplained", gap 2.75 x
     noise); with the 0.25 estimated from smoothness (1.5 x too high) the same fit passed.  Held a
     quarter of its range inside, the rest refitted, the offset costs less than chi2's 95 % quantile for
-    one parameter, so the seat is named; at the same fit a parameter the data pin (the cushion above
-    the seat mass, ``above_scale``: "identified" by its linearised interval) moved as far, the seat's
+    one parameter, so the seat is named; at the same fit a parameter its linearised interval calls
+    identified (the cushion above the seat mass, ``above_scale``) moved as far, the seat's
     other parameters refitted, costs as little (they compensate), while the sprung mass, which the
     body's resonance pins, held as far from nominal costs far more than its threshold."""
     from pipeline.discrepancy import select as SEL
