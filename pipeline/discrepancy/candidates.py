@@ -35,7 +35,12 @@ Candidates (``candidate_library``):
   whose backrest and recliner carry mass behind the cushion.  Its strength is
   the frame's mass and its mounts' compliance: a seat is there when either is
   shown (a soft suspension seat seen on the floor alone shows its mount, not
-  its 7 kg); with both at 0 what is left is the cushion scaled, a drift.  The frame's pitch and roll are the model's ``seat_pitch``
+  its 7 kg); with both at 0 what is left is the cushion scaled, a drift, as
+  long as ``above`` stays within a drift's range of a stiffness
+  (``PARAMETER_BOUNDS["k"]``, its ``absent_range``); beyond it the cushion has
+  been replaced (the occupant on a rigid pan: on ``floor/pad`` alone a seat
+  mass carrying the buttocks on a mount 11 x k5 shows as exactly that, its
+  mass and mount unseen), which is a seat, not a drift.  The frame's pitch and roll are the model's ``seat_pitch``
   and ``seat_roll`` (the cushion triangle's angles); without the frame those
   paths read the floor's angles.  Fingerprint: a resonance of the
   seat-referenced paths (seat/floor, seat/pad, seat_pitch/..), not of floor/pad.
@@ -50,6 +55,15 @@ Candidates (``candidate_library``):
   ``f_pitch_pt`` at its upper bound is a mass that does not pitch in the band
   (a vertical mass on one mount, a form allowed to end there).  A body
   resonance seen on every body path.
+- Reduced forms (:func:`reduced_form`: the same physics, some parameters
+  held, so fewer for the information criterion to count; an explanation
+  holds one form of an effect): ``seat_mass``, the seat form with its radii
+  at their lower bound and its CG at the seat point (a mass held parallel to
+  the floor: a suspension seat, or a pan carrying the occupant; 4
+  parameters), and ``powertrain_mass``, the powertrain with ``f_pitch_pt``
+  at its upper bound and ``e_pt`` 0 (a vertical mass on its mounts; 4
+  parameters).  On heave paths the full forms' radii, offsets and pitch
+  frequency are barely moved by the data yet cost ln N each.
 - ``tyre_damping``: a viscous damper parallel to each tyre, ``c_tyre_front``
   and ``c_tyre_rear`` (N s/m, 0..2000, absent 0): the height of the wheel-hop
   (hub) resonance of each axle.
@@ -171,10 +185,19 @@ class Effect:
     strut: Callable | None = None       # (values, ctx) -> {'tau'|'tau_strut': {corner: s}, 'friction': {corner: F}, 'k_mount': N/m}
     bound_ok: tuple[int, ...] = ()
     sensor: tuple[str, str] | None = None   # (mode, 'pad' or a path) whose calibration gain this is
+    form_of: str | None = None   # the effect whose reduced form this is (:func:`reduced_form`)
+    # {j: (lo, hi)}: with the strength at "absent", parameter j within this range is still no effect
+    # (a cushion scaled as far as a drift of it may go); beyond it, it is one (a cushion made rigid)
+    absent_range: Mapping[int, tuple[float, float]] = field(default_factory=dict)
 
     @property
     def k(self) -> int:
         return len(self.params)
+
+    @property
+    def family(self) -> str:
+        """The effect this is a form of: an explanation holds one form of each effect."""
+        return self.form_of or self.name
 
     def clip(self, values) -> tuple[float, ...]:
         return tuple(float(min(max(v, lo), hi)) for v, (lo, hi) in zip(values, self.bounds))
@@ -346,6 +369,57 @@ def parameter_available(name: str, spec: ModelSpec) -> bool:
     return any(getattr(c, attr) > 0 for c in spec.connections if c.name in targets)
 
 
+# name: (the full form, its parameters held, description) of each reduced form in the library
+REDUCED_FORMS = {
+    # a seat mass held parallel to the floor (its radii at their lower bound: it turns with the floor),
+    # its CG at the seat point: a suspension seat, or a seat pan carrying the occupant
+    "seat_mass": ("seat_cushion_mode", {"rho_pitch": 0.01, "rho_roll": 0.01, "cg_offset_x": 0.0},
+                  "seat mass held parallel to the floor on its own mounts between floor and cushion "
+                  "(no pitch or roll of its own, CG at the seat point)"),
+    # a powertrain that does not pitch in the band, on mounts centred on its CG: a vertical mass
+    "powertrain_mass": ("powertrain_mode", {"f_pitch_pt": 60.0, "e_pt": 0.0},
+                        "powertrain mass moving vertically on its mounts on the body, CG at x_pt"),
+}
+
+
+def family_of(name: str) -> str:
+    """The effect whose form the candidate ``name`` is (``seat_mass``: ``seat_cushion_mode``); a full
+    form, a drift or an artefact is its own."""
+    return REDUCED_FORMS[name][0] if name in REDUCED_FORMS else name
+
+
+def reduced_form(e: Effect, name: str, held: Mapping[str, float], description: str) -> Effect:
+    """Effect ``e`` with the parameters ``held`` (name: value, physical units) fixed: a nested form with
+    fewer free parameters, the same physics.  The information criterion counts every free parameter,
+    so a form whose extra parameters the data do not move (a seat's pitch radius and fore-aft offset on
+    heave paths) pays for them in full; offered its reduced form beside it, the criterion compares the
+    two as it compares any two explanations."""
+    free = [j for j, p in enumerate(e.params) if p not in held]
+    unknown = set(held) - set(e.params)
+    if unknown or not free:
+        raise ValueError(f"{name}: cannot hold {sorted(unknown) or 'every parameter'} of {e.name}")
+    index = {j: i for i, j in enumerate(free)}
+
+    def full(v) -> tuple[float, ...]:
+        v = list(v)
+        return tuple(float(held[p]) if p in held else v[index[j]] for j, p in enumerate(e.params))
+
+    def pick(seq):
+        return tuple(seq[j] for j in free)
+
+    return replace(e, name=name, params=pick(e.params), bounds=pick(e.bounds), absent=pick(e.absent),
+                   units=pick(e.units), log=pick(e.log), description=description, form_of=e.name,
+                   strength=tuple(index[j] for j in e.strength if j in index),
+                   bound_ok=tuple(index[j] for j in e.bound_ok if j in index),
+                   absent_range={index[j]: r for j, r in e.absent_range.items() if j in index},
+                   starts=tuple(dict.fromkeys(pick(full_start) for full_start in
+                                              (tuple(held.get(p, x) for p, x in zip(e.params, st))
+                                               for st in e.starts))),
+                   apply=None if e.apply is None else (lambda spec, v, ctx: e.apply(spec, full(v), ctx)),
+                   overrides=None if e.overrides is None else (lambda v, ctx: e.overrides(full(v), ctx)),
+                   strut=None if e.strut is None else (lambda v, ctx: e.strut(full(v), ctx)))
+
+
 def candidate_library(ctx: Context) -> list[Effect]:
     """All candidate effects applicable to the baseline model of ``ctx``."""
     lib = [
@@ -363,7 +437,7 @@ def candidate_library(ctx: Context) -> list[Effect]:
                fingerprint={"scope": "seat", "kinds": {"missing_resonance", "shifted_resonance", "level"},
                             "band": (4.0, 25.0)},
                description="seat-frame mass on its own mounts between floor and cushion",
-               apply=_seat_frame, bound_ok=(3, 4, 5)),
+               apply=_seat_frame, bound_ok=(3, 4, 5), absent_range={3: PARAMETER_BOUNDS["k"]}),
         Effect("powertrain_mode", ("m_pt", "f_pt", "zeta_pt", "x_pt", "f_pitch_pt", "e_pt"),
                ((0.0, 300.0), (5.0, 20.0), (0.02, 0.5), (0.2, 1.6), (3.0, 60.0), (-0.2, 0.2)),
                (0.0, 12.0, 0.1, 1.0, 60.0, 0.0),
@@ -405,6 +479,9 @@ def candidate_library(ctx: Context) -> list[Effect]:
                description="series stiffness k_b = c/tau under the whole strut (spring and damper), front and rear",
                strut=lambda v, ctx: {"tau_strut": {"FL": v[0], "FR": v[0], "RL": v[1], "RR": v[1]}}),
     ]
+    by_name = {e.name: e for e in lib}
+    lib += [reduced_form(by_name[full], name, held, description)
+            for name, (full, held, description) in REDUCED_FORMS.items()]
     for name in PARAMETERS:
         if not parameter_available(name, ctx.spec):
             continue

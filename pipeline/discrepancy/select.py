@@ -501,11 +501,14 @@ def _held_absent(e: Effect) -> Effect | None:
     bounds = list(e.bounds)
     for j in e.strength:
         bounds[j] = _pinned(e, j, e.bounds[j][0])
+    for j, (lo, hi) in e.absent_range.items():
+        bounds[j] = (max(lo, bounds[j][0]), min(hi, bounds[j][1]))
+    held = replace(e, bounds=tuple(bounds))
 
     def pin(s):
-        return tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(s))
+        return held.clip(tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(s)))
 
-    return replace(e, bounds=tuple(bounds), starts=tuple(dict.fromkeys(pin(s) for s in e.starts)))
+    return replace(held, starts=tuple(dict.fromkeys(pin(s) for s in e.starts)))
 
 
 def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev: int = 60) -> tuple[bool, dict | None]:
@@ -525,12 +528,12 @@ def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev:
         return False, None
     others = [x for x in f.effects if x[0].name != e.name]
     mine_v = f.values(e.name)
-    starts = [tuple(held.absent[j] if j in e.strength else x for j, x in enumerate(mine_v))] + list(held.starts)
+    starts = [held.clip(tuple(held.absent[j] if j in e.strength else x for j, x in enumerate(mine_v)))] + list(held.starts)
     try:
         f0 = fit(prob, others, held, max_nfev=max_nfev, starts=starts, prescreen=SCREEN_STARTS)
     except RuntimeError:
         return False, None
-    need = _lr_threshold(prob, f, len(e.strength))
+    need = _lr_threshold(prob, f, len(e.strength) + len(e.absent_range))
     ev = {"chi2_strength_absent": f0.chi2, "d_chi2": f0.chi2 - f.chi2, "threshold": need}
     return f0.chi2 - f.chi2 > need, ev
 
@@ -540,7 +543,8 @@ def _switched_off(e: Effect, mine: list[dict]) -> bool:
     of "absent" in fit coordinates: the data have switched the form off."""
     z_absent = _to_z(e, e.absent)
     strong = [(j, p) for j, p in enumerate(mine) if p["strength"]]
-    return bool(strong) and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong)
+    within = all(lo <= mine[j]["value"] <= hi for j, (lo, hi) in e.absent_range.items())
+    return bool(strong) and within and all(abs(p["z"] - z_absent[j]) < 0.01 for j, p in strong)
 
 
 def bound_demanded(prob: Problem, e: Effect, f: Fit, j: int, max_nfev: int = 60) -> tuple[bool, dict | None]:
@@ -694,6 +698,12 @@ class Node:
         return self.chi2 + self.k * lnN
 
 
+def _holds_form(effects, e: Effect) -> bool:
+    """Whether the model ``effects`` ([(Effect, values)]) already holds a form of effect ``e`` (itself,
+    or another form of the same effect, :func:`.candidates.reduced_form`): one form of each at most."""
+    return e.family in {x.family for x, _ in effects}
+
+
 def _within_tolerance(e: Effect, values) -> str | None:
     """The reason a parameter drift or a calibration gain is too small to name (:data:`DRIFT_TOLERANCE`),
     or None."""
@@ -770,7 +780,7 @@ def _expand(prob: Problem, node: Node, lib: list, settings: Settings, depth: int
     open_pool = not fp["flagged"]
     pool = []
     for e in lib:
-        if e.name in node.names:
+        if _holds_form(node.effects, e):
             continue
         ok, why = (True, "") if open_pool else fpmod.compatible(e, fp)
         if ok:
@@ -1047,7 +1057,7 @@ def _swaps(prob: Problem, best: Node, drop: tuple, settings: Settings, lib: list
         # on a bound, 39,000 in chi2 worse than at 10.5 Hz); structural forms only, whose several
         # parameters have several basins (a drift's one scale is refitted by every joint fit)
         reseat = len(drop) == 1 and a.name in dropped and kind(a) == "structural"
-        if not reseat and (a.name in best.names
+        if not reseat and (a.name in best.names or _holds_form(others, a)
                            or not (open_pool or any(fpmod.compatible(a, fp)[0] for fp in fps))):
             continue
         try:

@@ -36,7 +36,7 @@ from pipeline.parallel import map_items
 
 from . import refcar
 
-STRUCTURAL = {"seat": {"seat_cushion_mode"}, "powertrain": {"powertrain_mode"}, "tyre_damping": {"tyre_damping"},
+STRUCTURAL = {"seat": {"seat_cushion_mode", "seat_mass"}, "powertrain": {"powertrain_mode", "powertrain_mass"}, "tyre_damping": {"tyre_damping"},
               "top_mount": {"top_mount_stiffness", "strut_top_mount"}, "friction": {"suspension_friction"}}
 # a drift of a nominal parameter: the candidate names that scale it (both axles, one axle, or the
 # calibration's scale and front/rear balance)

@@ -73,6 +73,8 @@ def test_powertrain_that_does_not_pitch_is_the_single_mount():
     hidden = [car.Hidden("powertrain", "single_mount", {"mass_kg": m, "bounce_hz": f, "damping_ratio": zeta, "x_m": x})]
     assert worst("ballast:51", [("powertrain_mode", (m, f, zeta, x, 60.0, 0.0))], hidden) < 0.01
     assert worst("ballast:51", [("powertrain_mode", (m, f, zeta, x, 9.0, 0.0))], hidden) > 0.02
+    # the reduced form, a vertical mass, is the single mount with four parameters
+    assert worst("ballast:51", [("powertrain_mass", (m, f, zeta, x))], hidden) < 0.01
 
 
 @pytest.mark.parametrize("occupant", ["ballast:51", "human"])
@@ -84,7 +86,6 @@ def test_seat_frame_is_the_reference_cars_frame_under_cushion(occupant):
     vals = seat_values(occupant, m, kx, zeta, 1.0, rp, rr)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 1e-6
     assert worst(occupant, [], hidden) > 0.1
-
 
 
 @pytest.mark.parametrize("variant,candidate", [("damper_bush", "top_mount_stiffness"), ("strut_mount", "strut_top_mount")])
@@ -113,6 +114,7 @@ def test_seat_mass_that_carries_the_occupant_is_the_frame_under_a_rigid_cushion(
     hidden = [car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
     vals = seat_values(occupant, m, kx, zeta, 1000.0, 0.01, 0.01)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
+    assert worst(occupant, [("seat_mass", vals[:4])], hidden) < 0.01   # the reduced form: 4 parameters
     assert worst(occupant, [], hidden) > 0.1
 
 
@@ -124,7 +126,31 @@ def test_suspension_seat_is_a_frame_on_soft_mounts_that_turns_with_the_floor(occ
     hidden = [car.Hidden("seat", "suspension_seat", {"mass_kg": m, "stiffness_x_k5": kx, "damping_ratio": zeta})]
     vals = seat_values(occupant, m, kx, zeta, 1.0, 0.01, 0.01)
     assert worst(occupant, [("seat_cushion_mode", vals)], hidden) < 0.01
+    assert worst(occupant, [("seat_mass", vals[:4])], hidden) < 0.01
     assert worst(occupant, [], hidden) > 0.1
+
+
+def test_a_reduced_form_holds_its_parameters_and_keeps_the_rest_of_the_form():
+    """:func:`candidates.reduced_form`: the held parameters gone from the free ones, strength, bounds,
+    ranges and starts following the kept ones, the same family; and a frame that pitches is not the
+    reduced form (so the comparison above can fail)."""
+    ctx = C.Context("human")
+    full, red = C.get_effect("seat_cushion_mode", ctx), C.get_effect("seat_mass", ctx)
+    assert red.params == ("m_seat", "compliance_ratio", "mount_damping_scale", "above_scale")
+    assert red.family == full.family == "seat_cushion_mode" and red.form_of == "seat_cushion_mode"
+    assert [red.params[j] for j in red.strength] == ["m_seat", "compliance_ratio"]
+    assert [red.params[j] for j in red.bound_ok] == ["above_scale"]
+    assert {red.params[j]: r for j, r in red.absent_range.items()} == {"above_scale": C.PARAMETER_BOUNDS["k"]}
+    assert red.bounds == full.bounds[:4] and red.absent == full.absent[:4] and red.k == 4
+    assert len(red.starts) == len(set(red.starts)) and all(len(st) == 4 for st in red.starts)
+    pt = C.get_effect("powertrain_mass", ctx)
+    assert pt.params == ("m_pt", "f_pt", "zeta_pt", "x_pt") and pt.family == "powertrain_mode"
+    with pytest.raises(ValueError, match="cannot hold"):
+        C.reduced_form(full, "x", {"no_such": 1.0}, "")
+    hidden = [car.Hidden("seat", "frame_under_cushion", {"mass_kg": 14.0, "stiffness_x_k5": 3.0, "damping_ratio": 0.2,
+                                                         "gyration_pitch_m": 0.35, "gyration_roll_m": 0.5})]
+    vals = seat_values("human", 14.0, 3.0, 0.2, 1.0, 0.35, 0.5)
+    assert worst("human", [("seat_mass", vals[:4])], hidden) > 0.01
 
 
 def test_merged_drift_is_the_one_drift_covering_a_front_and_a_rear_half():

@@ -116,7 +116,7 @@ def test_every_candidate_at_absent_is_the_baseline(ctx, skeleton):
     H0 = V.predict(base, groups, len(d))
     lib = C.candidate_library(ctx)
     names = {e.name for e in lib}
-    assert {"seat_cushion_mode", "powertrain_mode", "tyre_damping", "suspension_friction",
+    assert {"seat_cushion_mode", "seat_mass", "powertrain_mode", "powertrain_mass", "tyre_damping", "suspension_friction",
             "top_mount_stiffness", "parameter:sprung_mass", "parameter:front_suspension_stiffness"} <= names
     # the baseline's uncertain parameters are candidates like any other (one criterion for all)
     assert {"parameter:damping", "parameter:cushion_stiffness", "parameter:front_tyre_stiffness",
@@ -247,7 +247,7 @@ def test_hidden_powertrain_is_named_and_the_gap_shrinks(ctx, skeleton):
     pt = C.get_effect("powertrain_mode", ctx)
     tab = S.synthesise(ctx, [(pt, (140.0, 13.0, 0.1, 1.0, 60.0, 0.0))], skeleton, sigma=0.03, seed=5)
     res = run(tab, "ballast:51", Settings(n_bootstrap=3))
-    assert res["effects"] == ["powertrain_mode"], res["verdict"]
+    assert [C.family_of(n) for n in res["effects"]] == ["powertrain_mode"], res["verdict"]
     step = res["steps"][0]
     m = {p["name"]: p for p in step["parameters"]}
     assert m["m_pt"]["low"] <= 140.0 <= m["m_pt"]["high"] or abs(m["m_pt"]["value"] - 140) < 10
@@ -462,7 +462,7 @@ def test_a_seat_seen_on_the_floor_alone_can_still_be_named_the_seat():
     table = refcar.measured_table(case)
     assert set(table["path"]) == {"floor/pad"}
     res = run(table, "ballast:51", Settings(n_bootstrap=3))
-    assert res["effects"] == ["seat_cushion_mode"], res["verdict"]
+    assert [C.family_of(n) for n in res["effects"]] == ["seat_cushion_mode"], res["verdict"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
 
 
@@ -543,13 +543,20 @@ def test_a_seat_on_one_path_with_its_parameters_unidentified_is_named_and_says_s
     to noise, and the verdict says that its mass is not identified.  Five noise draws."""
     for seed in (1479175366, 1, 2, 3, 4):
         res = run(refcar.measured_table(_suspension_seat_on_the_floor(0.049, seed)), "human", Settings(n_bootstrap=3))
-        assert res["effects"] == ["seat_cushion_mode"], (seed, res["verdict"])
+        assert [C.family_of(n) for n in res["effects"]] == ["seat_cushion_mode"], (seed, res["verdict"])
         assert "m_seat" in res["steps"][0]["not_identified"] and "not identified: m_seat" in res["verdict"]
         assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"], seed
 
 
+def _library_without(table: pd.DataFrame, occupant: str, *names: str) -> list[str]:
+    """Every candidate's name for ``table`` (the vehicle's and the calibration's) but ``names``."""
+    lib = C.candidate_library(C.Context(occupant)) + C.calibration_candidates(table["mode"], table["path"])
+    return [e.name for e in lib if e.name not in names]
+
+
 def test_a_bound_the_data_do_not_demand_does_not_bend_the_form():
-    """The same seat, noise draw 3, with coherence (the noise known: 4.9 %): the seat's fore-aft offset
+    """The same seat, noise draw 3, with coherence (the noise known: 4.9 %), the full seat form alone
+    (the library without its reduced form ``seat_mass``, which has no offset): the seat's fore-aft offset
     ends on its bound 0.3 m with a standard error 0.23 of its range, under the 0.25 that read as "the
     data push it there", and the true seat was rejected as a bent form ("unexplained", gap 2.75 x
     noise); with the 0.25 estimated from smoothness (1.5 x too high) the same fit passed.  Held a
@@ -560,8 +567,8 @@ def test_a_bound_the_data_do_not_demand_does_not_bend_the_form():
     body's resonance pins, held as far from nominal costs far more than its threshold."""
     from pipeline.discrepancy import select as SEL
 
-    res = run(refcar.measured_table(replace(_suspension_seat_on_the_floor(0.049, 3), with_coherence=True)),
-              "human", Settings(n_bootstrap=3))
+    table = refcar.measured_table(replace(_suspension_seat_on_the_floor(0.049, 3), with_coherence=True))
+    res = run(table, "human", Settings(n_bootstrap=3, candidates=_library_without(table, "human", "seat_mass")))
     assert res["noise"]["method"] == "coherence"
     assert res["effects"] == ["seat_cushion_mode"], res["verdict"]
     assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
@@ -582,6 +589,56 @@ def test_a_bound_the_data_do_not_demand_does_not_bend_the_form():
     assert demanded and ev["d_chi2"] > 10 * ev["threshold"], ev
 
 
+def test_a_cushion_replaced_by_a_stiff_seat_mount_is_a_seat_not_a_drift():
+    """Draw 14 of the 40-draw suite (seed 2026): the sprung mass 0.76 x nominal and a seat mass of 10.9 kg carrying
+    the buttocks on a mount 11 x k5 stiff (damping ratio 0.37), heave ``floor/pad`` magnitude alone,
+    2.3 % noise, 40 and 120 mm/s.  The data see the occupant on a support far stiffer than the cushion, not the seat's
+    mass (its profile is flat from 0 to 35 kg): holding the seat's mass and mount compliance at 0 with
+    the cushion free to go rigid cost chi2 0.2, so the seat was "not shown" and the answer was the
+    drift with a lower-torso damping at its bound, the seat 9.1 behind in BIC.  A cushion beyond a
+    stiffness drift's range is no drift (``absent_range``): holding it within that range costs far
+    more than the threshold, and the reduced form ``seat_mass`` (4 parameters, not 7) is named beside
+    the drift, its parameters stated as not identified."""
+    from pipeline.discrepancy import select as SEL
+
+    effects = [car.Hidden("drift", "sprung_mass", {"parameter": "sprung_mass", "axle": "both", "factor": 0.7612239663831333}),
+               car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": 10.924616714459937,
+                                                            "stiffness_x_k5": 10.968143070101148,
+                                                            "damping_ratio": 0.36728628486012455})]
+    case = refcar.Case(effects=effects, kind="effect", occupant="human", modes=("heave",),
+                       paths={"heave": ("floor/pad",)}, noise=0.02265914241074147, with_phase=False,
+                       with_coherence=False, velocity_levels_mm_s=(40.0, 120.0), jitter=False,
+                       frequencies=refcar.FREQUENCIES, seed=1196445187)
+    res = run(refcar.measured_table(case), "human", Settings(n_bootstrap=3))
+    assert sorted(C.family_of(n) for n in res["effects"]) == ["parameter:sprung_mass", "seat_cushion_mode"], \
+        res["verdict"]
+    assert res["final_gap"]["ratio"] < 1.5 < res["baseline_gap"]["ratio"]
+    seat_step = next(s for s in res["steps"] if s["kind"] == "structural")
+    assert "m_seat" in seat_step["not_identified"] and "not identified" in res["verdict"]
+    prob = res["_problem"]
+    f = SEL._as_fit(prob, res["_accepted"])
+    seat = next(e for e, _ in res["_accepted"] if e.family == "seat_cushion_mode")
+    mine = [p for p in SEL.intervals(f, prob.N - len(f.z)) if p["effect"] == seat.name]
+    shown, ev = SEL.strength_shown(prob, seat, f, mine)
+    assert shown and ev["d_chi2"] > 3 * ev["threshold"], ev
+    # without the range, "absent" lets the cushion go rigid and the seat is not shown
+    loose = replace(seat, absent_range={})
+    shown, ev = SEL.strength_shown(prob, loose, f, mine)
+    assert not shown, ev
+
+
+def test_an_explanation_holds_one_form_of_an_effect():
+    """The seat's reduced form is not screened beside the full seat (nor the full beside the reduced);
+    another effect is."""
+    from pipeline.discrepancy import select as SEL
+
+    ctx = C.Context("human")
+    full, red, pt = (C.get_effect(n, ctx) for n in ("seat_cushion_mode", "seat_mass", "powertrain_mass"))
+    assert SEL._holds_form([(full, full.absent)], red) and SEL._holds_form([(red, red.absent)], full)
+    assert SEL._holds_form([(red, red.absent)], red)
+    assert not SEL._holds_form([(red, red.absent)], pt)
+
+
 def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     """The independent reference car with a suspension seat (12 kg on mounts 0.12 x k5) and its rear
     unsprung masses 12 % light, heave on three paths: the seat alone leaves a residual the omnibus test
@@ -597,7 +654,8 @@ def test_a_second_effect_below_the_omnibus_threshold_is_still_found():
     seat_only = run(table, "human", Settings(n_bootstrap=3, candidates=["seat_cushion_mode"]))
     assert seat_only["effects"] == ["seat_cushion_mode"] and seat_only["final_fingerprint"]["consistent_with_noise"]
     res = run(table, "human", Settings(n_bootstrap=3))
-    assert sorted(res["effects"]) == ["parameter:rear_unsprung_mass", "seat_cushion_mode"], res["verdict"]
+    assert sorted(C.family_of(n) for n in res["effects"]) == ["parameter:rear_unsprung_mass", "seat_cushion_mode"], \
+        res["verdict"]
 
 
 def _heave_case(effects, occupant: str, noise: float, seed: int, modes=("heave",)) -> refcar.Case:
@@ -629,13 +687,15 @@ def test_a_resonance_added_to_the_baseline_is_fitted_from_every_start():
                car.Hidden("seat", "mass_carries_buttocks", {"mass_kg": 16.0, "stiffness_x_k5": 0.28, "damping_ratio": 0.08})]
     case = replace(_heave_case(effects, "human", 0.043, 32), velocity_levels_mm_s=(20.0, 40.0, 80.0))
     res = run(refcar.measured_table(case), "human", Settings(n_bootstrap=3))
-    assert sorted(res["effects"]) == ["parameter:rear_tyre_stiffness", "seat_cushion_mode"], res["verdict"]
+    assert sorted(C.family_of(n) for n in res["effects"]) == ["parameter:rear_tyre_stiffness", "seat_cushion_mode"], \
+        res["verdict"]
     assert res["final_gap"]["ratio"] < 1.5
 
 
 def test_a_whole_explanation_as_good_as_the_answer_is_stated_with_what_would_separate_them():
     """An 80 kg single-mount powertrain at 16 Hz, heave on three paths, 3 % noise: on one mode a drift of
-    the sprung mass and a drift of the roll inertia fit it as well, and the search's least BIC is theirs.
+    the sprung mass and a drift of the roll inertia fit it as well as the full powertrain form (6
+    parameters), and the search's least BIC is theirs.
     The answer must then say that the powertrain alone is as good on these data (a whole explanation
     within the BIC margin), with its gap and the measurement that would separate the two; and never
     state as a whole-explanation alternative the answer with an effect added, taken away or swapped."""
@@ -643,7 +703,14 @@ def test_a_whole_explanation_as_good_as_the_answer_is_stated_with_what_would_sep
     from pipeline.discrepancy.select import AMBIGUITY_DBIC
 
     pt = car.Hidden("powertrain", "single_mount", {"mass_kg": 80.0, "bounce_hz": 16.0, "damping_ratio": 0.25, "x_m": 0.85})
-    res = run(refcar.measured_table(_heave_case([pt], "ballast:51", 0.03, 43)), "ballast:51", Settings(n_bootstrap=3))
+    table = refcar.measured_table(_heave_case([pt], "ballast:51", 0.03, 43))
+    # with the powertrain's reduced form (a vertical mass: 4 parameters, not 6) the powertrain alone
+    # has the least BIC, the drifts no longer within the margin ...
+    res = run(table, "ballast:51", Settings(n_bootstrap=3))
+    assert res["effects"] == ["powertrain_mass"] and not res["alternative_explanations"], res["verdict"]
+    # ... so the full form alone, as the library held before, is the case in point
+    res = run(table, "ballast:51", Settings(n_bootstrap=3, candidates=_library_without(table, "ballast:51",
+                                                                                       "powertrain_mass")))
     named = set(res["effects"])
     alts = res["alternative_explanations"]
     if named != {"powertrain_mode"}:

@@ -15,8 +15,8 @@ nulls, the final gap within 1.5 x noise in 90 % of exact answers.  The ten hold 
 so "no artefact named" is undefined on them and said so; the negative controls are therefore also
 run on their own: one of each sensor artefact the reference car has (a narrow bump on one path, one
 path's calibration gain, one mode's reference gain), none of which may be named as the vehicle.
-Not every target is reached yet: on the forty draws the 97 % is not (:data:`KNOWN_SHORT`, an
-expected failure while it is exactly that; the README has the bench's 150).
+Every target is reached on the ten and the forty draws; a target short on them is recorded in
+:data:`KNOWN_SHORT` (an expected failure while it is exactly that; the README has the bench's 150).
 """
 
 from __future__ import annotations
@@ -51,12 +51,7 @@ def test_no_draw_fails_and_no_null_is_given_a_name(suite, capsys):
 
 # Targets not yet reached on a suite, with the measurement: the test then xfails while exactly these are
 # short, and fails when another one is or when one of these is reached (then take it out of here).
-KNOWN_SHORT = {
-    40: {"truth_or_alternative_rate": "29 of 30 effect draws (96.7 %) on c79c3af, 08f218e, da1b229: a sprung-mass "
-                                      "drift + a seat mass carrying the buttocks, on floor/pad alone, named as the "
-                                      "drift with a lower-torso damping drift at its bound; the truth's set is "
-                                      "9.1 behind in BIC (issue 10, open)"},
-}
+KNOWN_SHORT: dict[int, dict[str, str]] = {}
 
 
 def test_targets_of_issue_10_on_these_draws(suite, capsys):

@@ -12,6 +12,7 @@ import pandas as pd
 import pytest
 
 from pipeline.__main__ import main
+from pipeline.discrepancy.candidates import family_of
 from pipeline.discrepancy.select import AT_BOUND_Z, CONSTRAINED_SE_Z
 from pipeline.dynamics import assemble, transmissibility
 from pipeline.dynamics.models import CORNER_PATTERNS
@@ -277,9 +278,10 @@ def test_discrepancy_in_all_finds_the_truth_cars_powertrain_and_seat_frame(small
     powertrain, the seat frame (21 kg; the truth car's is 14 kg), a tyre-stiffness drift and friction.
     Its powertrain, first fitted beside the wrong drift, sat at 17 Hz until the swaps re-seated it.)"""
     doc = json.loads((small_study["root"] / "reports" / "discrepancy" / "effects.json").read_text())
-    assert {"powertrain_mode", "seat_cushion_mode"} <= set(doc["structural_effects"]), doc["verdict"]
+    assert {"powertrain_mode", "seat_cushion_mode"} <= {family_of(n) for n in doc["structural_effects"]}, doc["verdict"]
     truth = small_study["manifest"]["truth_car_parameters"]["powertrain"]
-    pt = {p["name"]: p["value"] for s in doc["steps"] if s["effect"] == "powertrain_mode" for p in s["parameters"]}
+    pt = {p["name"]: p["value"] for s in doc["steps"] if family_of(s["effect"]) == "powertrain_mode"
+          for p in s["parameters"]}
     # the candidate's bounce frequency (body held still) against the truth's two mounts together
     f_truth = ((truth["front_mount_stiffness"] + truth["rear_mount_stiffness"]) / truth["mass"]) ** 0.5 / (2 * math.pi)
     assert abs(pt["f_pt"] - f_truth) < 0.1 * f_truth
