@@ -504,11 +504,13 @@ def _held_absent(e: Effect) -> Effect | None:
     for j, (lo, hi) in e.absent_range.items():
         bounds[j] = (max(lo, bounds[j][0]), min(hi, bounds[j][1]))
     held = replace(e, bounds=tuple(bounds))
+    return replace(held, starts=tuple(dict.fromkeys(_absent_start(e, held, s) for s in e.starts)))
 
-    def pin(s):
-        return held.clip(tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(s)))
 
-    return replace(held, starts=tuple(dict.fromkeys(pin(s) for s in e.starts)))
+def _absent_start(e: Effect, held: Effect, values) -> tuple[float, ...]:
+    """Effect ``e``'s ``values`` as a start of its form held absent (:func:`_held_absent`): the strength
+    at "absent", the rest inside the held bounds."""
+    return held.clip(tuple(e.absent[j] if j in e.strength else x for j, x in enumerate(values)))
 
 
 def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev: int = 60) -> tuple[bool, dict | None]:
@@ -528,7 +530,7 @@ def strength_shown(prob: Problem, e: Effect, f: Fit, mine: list[dict], max_nfev:
         return False, None
     others = [x for x in f.effects if x[0].name != e.name]
     mine_v = f.values(e.name)
-    starts = [held.clip(tuple(held.absent[j] if j in e.strength else x for j, x in enumerate(mine_v)))] + list(held.starts)
+    starts = [_absent_start(e, held, mine_v)] + list(held.starts)
     try:
         f0 = fit(prob, others, held, max_nfev=max_nfev, starts=starts, prescreen=SCREEN_STARTS)
     except RuntimeError:

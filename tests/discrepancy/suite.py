@@ -31,12 +31,13 @@ from functools import partial
 import numpy as np
 import pandas as pd
 
+from pipeline.discrepancy.candidates import REDUCED_FORMS, family_of
 from pipeline.discrepancy.select import Settings, run
 from pipeline.parallel import map_items
 
 from . import refcar
 
-STRUCTURAL = {"seat": {"seat_cushion_mode", "seat_mass"}, "powertrain": {"powertrain_mode", "powertrain_mass"}, "tyre_damping": {"tyre_damping"},
+STRUCTURAL = {"seat": {"seat_cushion_mode"}, "powertrain": {"powertrain_mode"}, "tyre_damping": {"tyre_damping"},
               "top_mount": {"top_mount_stiffness", "strut_top_mount"}, "friction": {"suspension_friction"}}
 # a drift of a nominal parameter: the candidate names that scale it (both axles, one axle, or the
 # calibration's scale and front/rear balance)
@@ -57,7 +58,10 @@ DRIFTS = {
 
 def family(hidden) -> set[str]:
     """The candidate names that are this hidden effect."""
-    return set(DRIFTS[hidden.variant]) if hidden.cls == "drift" else set(STRUCTURAL[hidden.cls])
+    if hidden.cls == "drift":
+        return set(DRIFTS[hidden.variant])
+    # a full form's reduced forms name it as well (candidates.REDUCED_FORMS)
+    return {n for n in set(STRUCTURAL[hidden.cls]) | set(REDUCED_FORMS) if family_of(n) in STRUCTURAL[hidden.cls]}
 
 
 def truth_label(hidden) -> str:
